@@ -1,0 +1,1 @@
+"""The lamic command line."""

@@ -1,0 +1,137 @@
+"""The lamic command line: parse, load the config, call the runner. No numerics, no HDF5 here.
+
+Every user-fixable problem arrives as a LamicError and leaves as one line on stderr with exit
+status 2; an interrupted command says so and exits 130.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from pipeline import __version__, runner
+from pipeline.config import Config, load_config
+from pipeline.errors import LamicError
+from pipeline.stages import STAGES, Stage
+
+app = typer.Typer(
+    name="lamic",
+    help=(
+        "Learning to avoid obstacles with minimal intervention control (Duan et al. 2020), as a "
+        "batch experiment runner. Each stage reads its sections of a YAML config and the HDF5 "
+        "artifacts of earlier stages in runs/<run>/, and writes its own; reports go to "
+        "reports/<run>/. `lamic run` runs every stale stage in order."
+    ),
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+ConfigOption = Annotated[Path, typer.Option("--config", "-c", help="Experiment config (YAML).")]
+SetOption = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override a config value before validation: section.key=value (repeatable)."),
+]
+ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the output is fresh.")]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+
+
+def _guarded(fn):
+    """Turn LamicError into one stderr line + exit 2, and Ctrl-C into one line + exit 130."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except LamicError as err:
+            typer.echo(f"lamic: error: {err}", err=True)
+            raise typer.Exit(2) from None
+        except KeyboardInterrupt:
+            typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
+            raise typer.Exit(130) from None
+
+    return wrapper
+
+
+def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
+    cfg = load_config(config, sets or [])
+    return cfg, runner.Paths(root=Path("."), name=cfg.run.name)
+
+
+def _run_one(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, quiet: bool) -> None:
+    start = time.perf_counter()
+    out = runner.execute(stage, cfg, paths, str(config))
+    if not quiet:
+        typer.echo(f"{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
+
+
+def _stage_command(stage: Stage):
+    @_guarded
+    def command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
+        cfg, paths = _setup(config, set_)
+        with runner.locked(paths):
+            upstream = runner.statuses(cfg, paths)
+            if upstream[stage.name].fresh and not force:
+                if not quiet:
+                    typer.echo(f"{stage.name:<12} fresh, nothing to do (--force reruns it)")
+                return
+            _run_one(stage, cfg, paths, config, quiet)
+
+    command.__doc__ = f"Run stage {stage.name}. Reads {stage.reads}. Writes {stage.writes}."
+    return command
+
+
+for _stage in STAGES.values():
+    app.command(name=_stage.name)(_stage_command(_stage))
+
+
+@app.command("run")
+@_guarded
+def run_command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
+    """Run the config's stages in order, skipping those that are fresh. Reads the config; writes
+    every stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
+    cfg, paths = _setup(config, set_)
+    with runner.locked(paths):
+        for stage in runner.pipeline_for(cfg):
+            done = runner.statuses(cfg, paths)
+            if done[stage.name].fresh and not force:
+                if not quiet:
+                    typer.echo(f"{stage.name:<12} fresh, skipped")
+                continue
+            _run_one(stage, cfg, paths, config, quiet)
+    if not quiet:
+        typer.echo(f"reports in {paths.reports}/")
+
+
+@app.command("status")
+@_guarded
+def status_command(config: ConfigOption, set_: SetOption = None):
+    """Print each stage as fresh, stale, missing or incomplete, with the reason. Reads the config
+    and runs/<run>/; writes nothing."""
+    cfg, paths = _setup(config, set_)
+    for s in runner.statuses(cfg, paths).values():
+        typer.echo(f"{s.stage:<12} {s.state:<10} {s.reason}".rstrip())
+
+
+def _version(value: bool):
+    if value:
+        typer.echo(f"lamic {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+):
+    pass
+
+
+def main() -> None:  # console-script entry point
+    sys.exit(app())

@@ -1,0 +1,252 @@
+"""HDF5 artifacts: one file per stage output, published atomically, with provenance.
+
+Layout of ``runs/<run>/<stage>.h5``:
+
+* root attributes: ``schema``, ``stage``, ``config`` (the validated sections as canonical JSON),
+  ``config_sha256``, ``inputs`` (JSON: input file name -> content hash), ``seed``,
+  ``lamic_version``, ``created_utc``, ``files`` (JSON: report file -> sha256, for stages that also
+  write files outside the run folder), ``content_sha256``, and ``complete`` written last;
+* datasets under slash-separated names, each with a ``units`` attribute.
+
+The content hash covers the datasets (name, dtype, shape, bytes, units) and the attributes that
+describe what was computed. It leaves out ``created_utc`` and ``lamic_version``: two identical
+computations have the same content hash, though their files differ byte-wise.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from pipeline import __version__
+from pipeline.errors import LamicError, StageOrderError
+
+SCHEMA = 1
+TMP_MARK = ".tmp-"
+_NOT_CONTENT = {"created_utc", "lamic_version", "complete", "content_sha256"}
+# Test hook: when set to a path, a writer creates that file half-way through writing its temp file
+# and then waits, so tests can interrupt a stage at a known point. Unset in normal use.
+HOLD_ENV = "LAMIC_TEST_HOLD_WRITE"
+
+
+@dataclass(frozen=True)
+class Data:
+    """A dataset to write: values and their unit ("m", "rad", "s", "1" for dimensionless)."""
+
+    values: np.ndarray
+    units: str
+
+
+def canonical_json(value) -> str:
+    """JSON with sorted keys and no whitespace: equal data gives equal text."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def sha256_text(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _content_hash(attrs: dict, datasets: dict[str, tuple[np.ndarray, str]]) -> str:
+    digest = hashlib.sha256()
+    for key in sorted(attrs):
+        if key not in _NOT_CONTENT:
+            digest.update(f"attr:{key}={_attr_text(attrs[key])}\n".encode())
+    for name in sorted(datasets):
+        values, units = datasets[name]
+        values = np.ascontiguousarray(values)
+        digest.update(f"data:{name}:{values.dtype.str}:{values.shape}:{units}\n".encode())
+        digest.update(values.tobytes())
+    return digest.hexdigest()
+
+
+def _attr_text(value) -> str:
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return repr(value.item())
+    return repr(value)
+
+
+def write_artifact(
+    path: Path,
+    *,
+    stage: str,
+    config: dict,
+    inputs: dict[str, str],
+    seed: int,
+    datasets: dict[str, Data],
+    attrs: dict | None = None,
+    files: dict[str, str] | None = None,
+) -> str:
+    """Write an artifact atomically and return its content hash.
+
+    The file is written as ``<name>.tmp-<pid>`` in the same folder, flushed, closed and moved onto
+    its final name with ``os.replace``; ``complete`` is the last attribute written. An interrupted
+    write leaves at most the temp file, which no reader accepts and the next locked run removes.
+
+    Parameters
+    ----------
+    path : Path
+        Final location, ``runs/<run>/<stage>.h5``.
+    stage, config, inputs, seed
+        Provenance, see the module docstring.
+    datasets : dict
+        Dataset name (slash-separated groups allowed) -> Data. Every value must be finite.
+    attrs : dict, optional
+        Extra scalar or string root attributes, part of the content.
+    files : dict, optional
+        Report file path -> sha256 of its bytes, for files the stage wrote beside the artifact.
+    """
+    for name, item in datasets.items():
+        values = np.asarray(item.values)
+        if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
+            raise LamicError(f"{stage}: refusing to write {path.name}: dataset {name} is not finite")
+    config_text = canonical_json(config)
+    root = {
+        "schema": SCHEMA,
+        "stage": stage,
+        "config": config_text,
+        "config_sha256": sha256_text(config_text),
+        "inputs": canonical_json(inputs),
+        "seed": int(seed),
+        "files": canonical_json(files or {}),
+        **(attrs or {}),
+    }
+    arrays = {name: (np.asarray(d.values), d.units) for name, d in datasets.items()}
+    content = _content_hash(root, arrays)
+    tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        with h5py.File(tmp, "w") as f:
+            for key, value in root.items():
+                f.attrs[key] = value
+            f.attrs["lamic_version"] = __version__
+            f.attrs["created_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+            for i, (name, (values, units)) in enumerate(sorted(arrays.items())):
+                dset = f.create_dataset(name, data=values)
+                dset.attrs["units"] = units
+                if i == 0:
+                    _hold_for_tests()
+            f.attrs["content_sha256"] = content
+            f.flush()
+            f.attrs["complete"] = True
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return content
+
+
+def write_file_atomic(path: Path, data: bytes) -> str:
+    """Write bytes to ``path`` through a temp file and ``os.replace``; return their sha256."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return sha256_bytes(data)
+
+
+def _hold_for_tests() -> None:
+    marker = os.environ.get(HOLD_ENV)
+    if marker:
+        Path(marker).touch()
+        time.sleep(60)
+
+
+class Artifact:
+    """A validated, complete artifact opened for reading; datasets are read on request.
+
+    Raises StageOrderError on construction if the file is missing, unreadable, incomplete, of
+    another schema or of another stage.
+    """
+
+    def __init__(self, path: Path, stage: str):
+        self.path = Path(path)
+        self.stage = stage
+        if not self.path.exists():
+            raise StageOrderError(f"{self.path}: missing; run stage {stage} first")
+        try:
+            with h5py.File(self.path, "r") as f:
+                attrs = {k: _plain(v) for k, v in f.attrs.items()}
+        except OSError:
+            raise StageOrderError(f"{self.path}: not a readable HDF5 file (truncated?); rerun stage {stage}") from None
+        if not attrs.get("complete", False):
+            raise StageOrderError(f"{self.path}: incomplete (the writer was interrupted); rerun stage {stage}")
+        if attrs.get("schema") != SCHEMA:
+            raise StageOrderError(
+                f"{self.path}: schema {attrs.get('schema')!r}, this lamic reads schema {SCHEMA}; rerun stage {stage}"
+            )
+        if attrs.get("stage") != stage:
+            raise StageOrderError(f"{self.path}: written by stage {attrs.get('stage')!r}, expected {stage!r}")
+        self.attrs = attrs
+
+    @property
+    def config(self) -> dict:
+        return json.loads(self.attrs["config"])
+
+    @property
+    def inputs(self) -> dict[str, str]:
+        return json.loads(self.attrs["inputs"])
+
+    @property
+    def files(self) -> dict[str, str]:
+        return json.loads(self.attrs.get("files", "{}"))
+
+    def content_hash(self) -> str:
+        """Recompute the content hash from the file's datasets and attributes."""
+        with h5py.File(self.path, "r") as f:
+            arrays: dict[str, tuple[np.ndarray, str]] = {}
+
+            def visit(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    arrays[name] = (obj[()], _plain(obj.attrs.get("units", "")))
+
+            f.visititems(visit)
+        return _content_hash(self.attrs, arrays)
+
+    def array(self, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+        """Read dataset ``name`` and check its shape; None in ``shape`` matches any length."""
+        try:
+            with h5py.File(self.path, "r") as f:
+                if name not in f or not isinstance(f[name], h5py.Dataset):
+                    raise LamicError(f"{self.path}: dataset {name!r} is missing; rerun stage {self.stage}")
+                values = f[name][()]
+        except OSError as err:
+            raise LamicError(f"{self.path}: cannot read dataset {name!r}: {err}") from None
+        values = np.asarray(values)
+        ok = values.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, values.shape))
+        if not ok:
+            want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+            raise LamicError(f"{self.path}: dataset {name!r} has shape {values.shape}, expected {want}")
+        if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
+            raise LamicError(f"{self.path}: dataset {name!r} holds non-finite values")
+        return values
+
+
+def _plain(value):
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

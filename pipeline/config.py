@@ -1,0 +1,300 @@
+"""Typed experiment configs: safe YAML in, validated and defaulted models out.
+
+One YAML file is one experiment. Each stage reads its own sections (see pipeline.stages); the
+models below reject unknown keys, wrong types, NaN or infinity and out-of-range values, and fill
+in every default, so an artifact can store exactly what its stage ran with.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from pipeline.errors import LamicError
+
+# --------------------------------------------------------------------------------------------
+# YAML
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader (no object-constructing tags) that reads 1e-3 as a float and refuses duplicates.
+
+    PyYAML follows YAML 1.1, where a float needs a dot, so ``1e-3`` would load as the string
+    "1e-3". The extra resolver accepts the YAML 1.2 forms.
+    """
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"),
+    list("-+0123456789."),
+)
+
+
+def _mapping_without_duplicates(loader: _Loader, node: yaml.MappingNode) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates)
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Parse YAML text safely; a syntax error or a forbidden tag is a one-line LamicError."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+        where = f" line {mark.line + 1} column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise LamicError(f"{source}:{where}: not valid YAML: {' '.join(str(problem).split())}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# Models
+
+
+class Section(BaseModel):
+    """Base of every config model: strict types, no unknown keys, no NaN or infinity."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Point = Annotated[list[float], Field(min_length=2, max_length=3)]
+
+
+class RunSection(Section):
+    """Names the experiment: its artifacts go to runs/<name>/ and its reports to reports/<name>/."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")]
+    seed: Annotated[int, Field(ge=0)] = 0
+
+
+class PointRobot(Section):
+    """The toy's point robot: identity kinematics, its coordinates are the Cartesian position (m).
+
+    With ``lower`` and ``upper`` the DMP is a constrained DMP in tanh space (21)-(22); without
+    them it is a plain DMP, as in the paper's toy example.
+    """
+
+    kind: Literal["point"]
+    dim: Literal[2, 3] = 2
+    lower: list[float] | None = None
+    upper: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _limits(self):
+        if (self.lower is None) != (self.upper is None):
+            raise ValueError("give both lower and upper, or neither")
+        if self.lower is not None:
+            if len(self.lower) != self.dim or len(self.upper) != self.dim:
+                raise ValueError(f"lower and upper need {self.dim} values each")
+            bad = [i for i, (lo, hi) in enumerate(zip(self.lower, self.upper)) if not lo < hi]
+            if bad:
+                raise ValueError(f"limits inverted or empty in coordinate {bad[0]}: need lower < upper")
+        return self
+
+
+class Obstacle(Section):
+    """A point obstacle in the world frame (m) and the distance to keep from it (m)."""
+
+    position: Point
+    safety_radius: Positive = 0.05
+
+
+class ToyDemos(Section):
+    """One synthetic demonstration for the toy example (paper §4.1).
+
+    The paper gives only the start (0, 0) and the goal (1, 0). The path is a minimum-jerk motion
+    from start to goal with a lateral sine bump of height ``bump`` (m) at mid-path,
+    y = bump sin(pi s), s the minimum-jerk progress. A straight line aimed at the obstacle would get
+    no Fajen steering at all (r = 0 in (14)), so the bump is what lets the two fields be compared.
+    """
+
+    kind: Literal["toy"]
+    start: Point = [0.0, 0.0]
+    goal: Point = [1.0, 0.0]
+    bump: float = 0.05
+    duration: Positive = 0.2
+    dt: Positive = 1e-3
+
+    @model_validator(mode="after")
+    def _grid(self):
+        if len(self.start) != len(self.goal):
+            raise ValueError("start and goal need the same number of coordinates")
+        if self.duration / self.dt < 1.0:
+            raise ValueError(f"duration / dt must give at least 2 time steps, got {self.duration / self.dt:.3g}")
+        return self
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.duration / self.dt)) + 1
+
+
+class KhatibField(Section):
+    """Khatib's potential (32): gain eta (m^4) and threshold distance rho0 (m)."""
+
+    eta: NonNegative
+    rho0: Positive
+
+
+class FajenField(Section):
+    """Fajen's steering field (12)-(14): strength gamma (s) and angular decay beta (1/rad)."""
+
+    gamma: NonNegative
+    beta: Positive
+
+
+class Fields(Section):
+    """The obstacle fields to reproduce with; each given field gets its own rollout."""
+
+    khatib: KhatibField | None = None
+    fajen: FajenField | None = None
+
+    @model_validator(mode="after")
+    def _some(self):
+        if self.khatib is None and self.fajen is None:
+            raise ValueError("name at least one field: khatib or fajen")
+        return self
+
+    def items(self) -> list[tuple[str, Section]]:
+        return [(name, f) for name, f in (("khatib", self.khatib), ("fajen", self.fajen)) if f is not None]
+
+
+class TrainCdmp(Section):
+    """DMP of eq. (23) fitted to the demonstration and reproduced with and without each field."""
+
+    n_basis: Annotated[int, Field(ge=2, le=500)] = 30
+    alpha: Positive = 4.0
+    kp: Positive = 400.0
+    kv: Positive | None = None
+    ridge: NonNegative = 1e-8
+    dt: Positive = 1e-3
+    damping: Positive = 1e-3
+    divergence_margin: Positive = 1.0
+    fields: Fields
+
+    @property
+    def damping_gain(self) -> float:
+        """Kv of (23); critical damping 2 sqrt(Kp) unless given."""
+        return self.kv if self.kv is not None else 2.0 * math.sqrt(self.kp)
+
+
+class Evaluate(Section):
+    """Metrics on the time-indexed paths, resampled to ``n_samples`` points each."""
+
+    n_samples: Annotated[int, Field(ge=3, le=100_000)] = 101
+
+
+class ReportSection(Section):
+    """Figures and tables."""
+
+    dpi: Annotated[int, Field(ge=50, le=600)] = 120
+
+
+class Config(Section):
+    """A whole experiment. Today: the toy example (paper §4.1)."""
+
+    run: RunSection
+    robot: PointRobot
+    obstacle: Obstacle
+    demos: ToyDemos
+    train_cdmp: TrainCdmp
+    evaluate: Evaluate = Evaluate()
+    report: ReportSection = ReportSection()
+
+    @model_validator(mode="after")
+    def _dimensions(self):
+        dim = self.robot.dim
+        for key, value in (
+            ("obstacle.position", self.obstacle.position),
+            ("demos.start", self.demos.start),
+            ("demos.goal", self.demos.goal),
+        ):
+            if len(value) != dim:
+                raise ValueError(f"{key} needs {dim} coordinates (robot.dim), got {len(value)}")
+        start_gap = math.dist(self.demos.start, self.obstacle.position)
+        if start_gap <= self.obstacle.safety_radius:
+            raise ValueError(
+                f"obstacle.position lies {start_gap:.3g} m from demos.start, inside the safety "
+                f"radius {self.obstacle.safety_radius:g} m: the motion would start in collision"
+            )
+        return self
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+
+
+def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
+    """Apply ``section.key=value`` overrides to a raw config; values are parsed as YAML."""
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        path = key.strip().split(".")
+        if not sep or not all(path):
+            raise LamicError(f"--set {item!r}: expected section.key=value")
+        node = raw
+        for i, part in enumerate(path[:-1]):
+            child = node.setdefault(part, {})
+            if not isinstance(child, dict):
+                raise LamicError(f"--set {item!r}: {'.'.join(path[: i + 1])} is not a section")
+            node = child
+        node[path[-1]] = parse_yaml(text, f"--set {key}")
+    return raw
+
+
+def _describe(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    message = first["msg"].removeprefix("Value error, ")
+    got = "" if first["type"] in ("missing", "value_error") else f" (got {first.get('input')!r})"
+    more = len(err.errors()) - 1
+    tail = f"; and {more} more problem{'s' * (more > 1)}" if more else ""
+    return f"{source}: {loc}: {message}{got}{tail}"
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
+    """Read, override and validate a config file.
+
+    Raises
+    ------
+    LamicError
+        One line naming the file, the key path and what would be valid.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise LamicError(f"{path}: config file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise LamicError(f"{path}: cannot read config: {err}") from None
+    raw = parse_yaml(text, str(path))
+    if raw is None:
+        raise LamicError(f"{path}: the config is empty; it needs at least run, robot, obstacle, demos and train_cdmp")
+    if not isinstance(raw, dict):
+        raise LamicError(f"{path}: the config must be a mapping of sections, got {type(raw).__name__}")
+    raw = apply_overrides(raw, overrides or [], str(path))
+    try:
+        return Config.model_validate(raw)
+    except ValidationError as err:
+        raise LamicError(_describe(err, str(path))) from None
+
+
+def section_dump(config: Config, names: tuple[str, ...]) -> dict:
+    """The validated sections ``names`` as plain JSON-ready data, defaults included."""
+    data = config.model_dump(mode="json")
+    return {name: data[name] for name in names}

@@ -1,0 +1,365 @@
+"""Dynamic movement primitives, eq. (23), and constrained DMPs in tanh space, eq. (21)-(22).
+
+The transformation system of the paper, per coordinate,
+
+    tau^2 xi'' = Kp (g - xi) - tau Kv xi' + omega f(omega) + p,        (23)
+    tau omega' = -alpha omega,
+
+is integrated here with the semi-implicit (symplectic) Euler rule. The phase has the closed form
+omega(t) = exp(-alpha t / tau), which is used instead of integrating it.
+
+A constrained DMP (Duan et al. 2018) runs the same system on xi = arctanh((q - q_o) / q_e), so that
+q = q_e tanh(xi) + q_o can never leave [q_min, q_max] however large the coupling term p grows.
+
+Everything here is pure: arrays in, arrays out. Time is in seconds; the coordinate's unit is the
+caller's (m for the toy, rad for joints).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+# A coupling term p(t, q, qd) -> p, each of shape (batch, n_dims), in physical coordinates.
+Coupling = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+class DivergenceError(RuntimeError):
+    """An integration produced a non-finite value or left its bounding box.
+
+    Attributes
+    ----------
+    step : int
+        Index of the first offending integration step.
+    time : float
+        Its time, s.
+    reason : str
+        What went wrong, in words.
+    """
+
+    def __init__(self, step: int, time: float, reason: str):
+        super().__init__(f"step {step} (t = {time:.4g} s): {reason}")
+        self.step = step
+        self.time = time
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class TanhBounds:
+    """The bijection (21) between an open box (q_min, q_max) and R^n.
+
+    Parameters
+    ----------
+    lower, upper : ndarray, shape (n_dims,)
+        The bounds, lower < upper elementwise.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self):
+        lower = np.asarray(self.lower, dtype=float)
+        upper = np.asarray(self.upper, dtype=float)
+        if lower.shape != upper.shape or lower.ndim != 1:
+            raise ValueError(f"bounds must be two vectors of one length, got {lower.shape} and {upper.shape}")
+        if not np.all(np.isfinite(lower) & np.isfinite(upper)) or np.any(upper <= lower):
+            raise ValueError(f"bounds need finite lower < upper, got lower={lower}, upper={upper}")
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    @property
+    def half_range(self) -> np.ndarray:
+        """q_e of (21), shape (n_dims,)."""
+        return 0.5 * (self.upper - self.lower)
+
+    @property
+    def centre(self) -> np.ndarray:
+        """q_o of (21), shape (n_dims,)."""
+        return 0.5 * (self.upper + self.lower)
+
+    def to_bounded(self, xi: np.ndarray) -> np.ndarray:
+        """q = q_e tanh(xi) + q_o, eq. (21); shape preserved.
+
+        tanh saturates to +-1 in floating point for |xi| > ~19; the final clip only removes the
+        one-ulp rounding of q_e * 1 + q_o, so q stays in the closed box.
+        """
+        q = self.half_range * np.tanh(xi) + self.centre
+        return np.clip(q, self.lower, self.upper)
+
+    def to_free(self, q: np.ndarray) -> np.ndarray:
+        """xi = arctanh((q - q_o) / q_e), eq. (22). q must lie strictly inside the bounds."""
+        u = (np.asarray(q, dtype=float) - self.centre) / self.half_range
+        if np.any(np.abs(u) >= 1.0):
+            raise ValueError("a value lies on or beyond its bound; arctanh is undefined there")
+        return np.arctanh(u)
+
+    def derivative(self, xi: np.ndarray) -> np.ndarray:
+        """dq/dxi = q_e (1 - tanh^2 xi), elementwise; never overflows, tends to 0 at the bounds."""
+        th = np.tanh(xi)
+        return self.half_range * (1.0 - th * th)
+
+
+@dataclass(frozen=True)
+class Dmp:
+    """A fitted DMP, one transformation system per coordinate sharing one phase.
+
+    Attributes
+    ----------
+    weights : ndarray, shape (n_dims, n_basis)
+        chi of (23).
+    start, goal : ndarray, shape (n_dims,)
+        xi at t = 0 and g of (23), in the DMP's own (possibly tanh) coordinates.
+    start_velocity : ndarray, shape (n_dims,)
+        xi' at t = 0, per second.
+    tau : float
+        Movement duration, s.
+    kp, kv : float
+        Stiffness and damping of (23), dimensionless (time scaled by tau).
+    alpha : float
+        Decay of the canonical system.
+    centres, widths : ndarray, shape (n_basis,)
+        l_i and h_i of the basis functions phi_i(omega) = exp(-h_i (omega - l_i)^2).
+    """
+
+    weights: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    start_velocity: np.ndarray
+    tau: float
+    kp: float
+    kv: float
+    alpha: float
+    centres: np.ndarray
+    widths: np.ndarray
+
+
+def phase(t: np.ndarray, tau: float, alpha: float) -> np.ndarray:
+    """Closed-form canonical system omega(t) = exp(-alpha t / tau); shape of t."""
+    return np.exp(-alpha * np.asarray(t, dtype=float) / tau)
+
+
+def basis(n_basis: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres l_i and widths h_i of n_basis Gaussians spread evenly in time over [0, tau].
+
+    The centres are the phase at evenly spaced times, so the basis covers slow and fast parts of
+    the movement alike; each width makes neighbouring Gaussians cross at about half height.
+
+    Returns
+    -------
+    centres, widths : ndarray, shape (n_basis,)
+    """
+    if n_basis < 2:
+        raise ValueError(f"n_basis must be at least 2, got {n_basis}")
+    centres = np.exp(-alpha * np.linspace(0.0, 1.0, n_basis))
+    gaps = np.abs(np.diff(centres))
+    gaps = np.append(gaps, gaps[-1])
+    widths = np.log(2.0) / (0.5 * gaps) ** 2
+    return centres, widths
+
+
+def forcing_features(omega: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """omega * phi_i(omega) / sum_j phi_j(omega): the regressors of omega f(omega) in (23).
+
+    Parameters
+    ----------
+    omega : ndarray, shape (n_samples,)
+
+    Returns
+    -------
+    ndarray, shape (n_samples, n_basis)
+    """
+    omega = np.asarray(omega, dtype=float)[:, None]
+    phi = np.exp(-widths * (omega - centres) ** 2)
+    # The floor keeps the normalisation finite far from every centre, where phi underflows.
+    return omega * phi / np.maximum(phi.sum(axis=1, keepdims=True), 1e-300)
+
+
+def fit(
+    t: np.ndarray,
+    y: np.ndarray,
+    *,
+    n_basis: int,
+    alpha: float,
+    kp: float,
+    kv: float,
+    ridge: float,
+) -> Dmp:
+    """Fit the forcing term of (23) to a demonstration by ridge-regularised least squares.
+
+    The target is the forcing the demonstration needs, F = tau^2 y'' - Kp (g - y) + tau Kv y',
+    with velocity and acceleration from second-order finite differences; the weights solve
+    min ||Phi chi - F||^2 + ridge ||chi||^2 for every coordinate at once.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n_samples,)
+        Strictly increasing times, s; tau = t[-1] - t[0].
+    y : ndarray, shape (n_samples, n_dims)
+        The demonstration in the DMP's coordinates.
+    n_basis : int
+        Number of basis functions, >= 2.
+    alpha, kp, kv, ridge : float
+        Canonical decay, gains and ridge factor, all > 0 (ridge >= 0).
+
+    Returns
+    -------
+    Dmp
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.ndim != 1 or y.ndim != 2 or y.shape[0] != t.shape[0]:
+        raise ValueError(f"need t of shape (K,) and y of shape (K, d), got {t.shape} and {y.shape}")
+    if t.shape[0] < 3:
+        raise ValueError(f"a DMP needs at least 3 samples, got {t.shape[0]}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("time must be strictly increasing")
+    s = t - t[0]
+    tau = float(s[-1])
+    yd = np.gradient(y, s, axis=0, edge_order=2)
+    ydd = np.gradient(yd, s, axis=0, edge_order=2)
+    goal = y[-1]
+    target = tau**2 * ydd - kp * (goal - y) + tau * kv * yd
+    centres, widths = basis(n_basis, alpha)
+    features = forcing_features(phase(s, tau, alpha), centres, widths)
+    gram = features.T @ features + ridge * np.eye(n_basis)
+    weights = np.linalg.solve(gram, features.T @ target).T
+    return Dmp(
+        weights=weights,
+        start=y[0].copy(),
+        goal=goal.copy(),
+        start_velocity=yd[0].copy(),
+        tau=tau,
+        kp=float(kp),
+        kv=float(kv),
+        alpha=float(alpha),
+        centres=centres,
+        widths=widths,
+    )
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A reproduced movement, sampled at every integration step.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_steps + 1,)
+        Time, s.
+    xi, xid : ndarray, shape (batch, n_steps + 1, n_dims)
+        The DMP's state (tanh space for a constrained DMP).
+    q, qd : ndarray, shape (batch, n_steps + 1, n_dims)
+        The same in physical coordinates (equal to xi, xid without bounds).
+    coupling : ndarray, shape (batch, n_steps + 1, n_dims)
+        The coupling term p in physical coordinates at each step (0 at the last sample).
+    """
+
+    t: np.ndarray
+    xi: np.ndarray
+    xid: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    coupling: np.ndarray
+
+
+def damped_inverse(d: np.ndarray, damping: float) -> np.ndarray:
+    """Elementwise d / (d^2 + damping^2): 1/d away from 0, bounded by 1/(2 damping) near it."""
+    return d / (d * d + damping * damping)
+
+
+def rollout(
+    dmp: Dmp,
+    *,
+    dt: float,
+    n_steps: int,
+    coupling: Coupling | None = None,
+    bounds: TanhBounds | None = None,
+    damping: float = 1e-3,
+    box: tuple[np.ndarray, np.ndarray] | None = None,
+    batch: int = 1,
+) -> Rollout:
+    """Integrate (23) from the DMP's start for n_steps steps of dt seconds.
+
+    With ``bounds`` the DMP lives in tanh space: the coupling term is evaluated at the physical
+    q = q_e tanh(xi) + q_o and qd = D xi', D = dq/dxi, and mapped back by xi'' += D^+ p / tau^2,
+    with D^+ the damped inverse of D. The damping keeps xi finite when q sits at a bound (D -> 0),
+    where the exact inverse is unbounded. The curvature term D' xi'^2 of q'' = D xi'' + D' xi'^2
+    belongs to the unperturbed motion, so it is not part of the mapping.
+
+    Parameters
+    ----------
+    dmp : Dmp
+    dt : float
+        Integration step, s, > 0.
+    n_steps : int
+        Number of steps, >= 1.
+    coupling : callable, optional
+        p(t, q, qd) -> p, arrays of shape (batch, n_dims), in physical units.
+    bounds : TanhBounds, optional
+        Makes the DMP a constrained DMP.
+    damping : float
+        Damping of D^+, in the coordinate's unit per unit xi.
+    box : (lower, upper), optional
+        Physical bounding box, each shape (n_dims,); leaving it is a divergence.
+    batch : int
+        Number of identical copies integrated together (a coupling may tell them apart).
+
+    Returns
+    -------
+    Rollout
+
+    Raises
+    ------
+    DivergenceError
+        On the first non-finite value or step outside ``box``.
+    """
+    if dt <= 0 or n_steps < 1:
+        raise ValueError(f"need dt > 0 and n_steps >= 1, got dt={dt}, n_steps={n_steps}")
+    n_dims = dmp.start.shape[0]
+    t = np.arange(n_steps + 1) * dt
+    omega = phase(t, dmp.tau, dmp.alpha)
+    forcing = forcing_features(omega, dmp.centres, dmp.widths) @ dmp.weights.T  # (steps+1, n_dims)
+
+    shape = (batch, n_steps + 1, n_dims)
+    xi, xid, q, qd, p_all = (np.zeros(shape) for _ in range(5))
+    x = np.broadcast_to(dmp.start, (batch, n_dims)).copy()
+    v = np.broadcast_to(dmp.start_velocity, (batch, n_dims)).copy()
+    tau2 = dmp.tau**2
+    for k in range(n_steps + 1):
+        if bounds is None:
+            q_k, qd_k = x, v
+        else:
+            slope = bounds.derivative(x)
+            q_k, qd_k = bounds.to_bounded(x), slope * v
+        xi[:, k], xid[:, k], q[:, k], qd[:, k] = x, v, q_k, qd_k
+        _check(k, t[k], (x, v, q_k), box, q_k)
+        if k == n_steps:
+            break
+        acc = dmp.kp * (dmp.goal - x) - dmp.tau * dmp.kv * v + forcing[k]
+        if coupling is not None:
+            p = np.asarray(coupling(t[k], q_k, qd_k), dtype=float)
+            p_all[:, k] = p
+            if not np.all(np.isfinite(p)):
+                raise DivergenceError(k, t[k], "the coupling term is not finite")
+            acc = acc + (p if bounds is None else damped_inverse(slope, damping) * p)
+        v = v + dt * acc / tau2
+        x = x + dt * v
+    return Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=p_all)
+
+
+def _check(step: int, time: float, arrays, box, q) -> None:
+    for a in arrays:
+        if not np.all(np.isfinite(a)):
+            raise DivergenceError(step, time, "the state is not finite")
+    if box is not None:
+        lower, upper = box
+        outside = (q < lower) | (q > upper)
+        if np.any(outside):
+            row, dim = (int(i) for i in np.argwhere(outside)[0])
+            raise DivergenceError(
+                step,
+                time,
+                f"coordinate {dim} = {q[row, dim]:.4g} left the bounding box "
+                f"[{lower[dim]:.4g}, {upper[dim]:.4g}]",
+            )

@@ -1,0 +1,105 @@
+"""Obstacle coupling terms: the Fajen steering field (12)-(14) and the Khatib potential (32).
+
+Both take positions and velocities in Cartesian space, vectorised over any leading dimensions:
+``x`` and ``xd`` of shape (..., d) with d = 2 or 3, the obstacle ``o`` of shape (d,). Positions are
+in m, velocities in m/s; the result is the coupling term p of (23), shape (..., d). p enters (23)
+beside tau^2 xi'', so it carries the coordinate's unit (m): gamma is then in s and eta in m^4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Below this relative size |(o - x) x xd| counts as zero: o - x and xd are parallel.
+_PARALLEL = 1e-12
+
+
+def _cross_norm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a x b| for 2-D or 3-D vectors, shape (...,)."""
+    if a.shape[-1] == 2:
+        return np.abs(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
+    return np.linalg.norm(np.cross(a, b), axis=-1)
+
+
+def _check_dims(x: np.ndarray, xd: np.ndarray | None, o: np.ndarray) -> None:
+    d = x.shape[-1]
+    if d not in (2, 3) or o.shape != (d,) or (xd is not None and xd.shape != x.shape):
+        shapes = f"x {x.shape}, o {o.shape}" + ("" if xd is None else f", xd {xd.shape}")
+        raise ValueError(f"need x and xd of shape (..., d) and o of shape (d,), d in (2, 3); got {shapes}")
+
+
+def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, beta: float) -> np.ndarray:
+    """Fajen-Warren steering field, p = gamma R xd phi exp(-beta phi), eq. (12)-(14).
+
+    R turns xd by pi/2 about r = (o - x) x xd (14). Since r is orthogonal to xd,
+    R xd = r/|r| x xd = (xd (xd . a) - a |xd|^2) / |a x xd| with a = o - x: the component of -a
+    orthogonal to the motion, scaled to |xd|. The path therefore turns away from the obstacle.
+
+    phi (13) is computed as atan2(|a x xd|, a . xd), which keeps its precision near 0 and pi.
+
+    The field is exactly zero where
+      * the obstacle is behind the motion, a . xd <= 0 (phi >= pi/2): steering only reacts to what
+        lies ahead, as in the dynamic potential of Park et al. (2008, Humanoids);
+      * r = 0, i.e. xd points straight at (or away from) the obstacle. The turning sense is then
+        undefined and phi exp(-beta phi) -> 0 anyway, so p is continuous there. A consequence to
+        keep in mind: a perfectly straight demonstration aimed at the obstacle gets no steering;
+      * xd = 0 or x = o, where phi is undefined.
+
+    Parameters
+    ----------
+    x, xd : ndarray, shape (..., d)
+    obstacle : ndarray, shape (d,)
+    gamma : float
+        Strength, >= 0, s.
+    beta : float
+        Angular decay, 1/rad, > 0.
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+    """
+    x = np.asarray(x, dtype=float)
+    xd = np.asarray(xd, dtype=float)
+    o = np.asarray(obstacle, dtype=float)
+    _check_dims(x, xd, o)
+    a = o - x
+    along = np.sum(a * xd, axis=-1)
+    across = _cross_norm(a, xd)
+    scale = np.linalg.norm(a, axis=-1) * np.linalg.norm(xd, axis=-1)
+    active = (along > 0) & (across > _PARALLEL * scale)
+    phi = np.arctan2(across, along)
+    speed2 = np.sum(xd * xd, axis=-1)
+    turned = xd * along[..., None] - a * speed2[..., None]
+    gain = np.where(active, gamma * phi * np.exp(-beta * phi) / np.where(active, across, 1.0), 0.0)
+    return gain[..., None] * turned
+
+
+def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.ndarray:
+    """Khatib's repulsive potential as a coupling term, p = -grad U of eq. (32).
+
+    U = eta/2 (1/rho - 1/rho0)^2 for rho = |x - o| <= rho0 and 0 beyond, so
+    p = eta (1/rho - 1/rho0) (x - o) / rho^3 inside rho0 and exactly 0 outside. At x = o the
+    direction is undefined and p is set to 0.
+
+    Parameters
+    ----------
+    x : ndarray, shape (..., d)
+    obstacle : ndarray, shape (d,)
+    eta : float
+        Gain, >= 0, m^4.
+    rho0 : float
+        Threshold distance, m, > 0.
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+    """
+    x = np.asarray(x, dtype=float)
+    o = np.asarray(obstacle, dtype=float)
+    _check_dims(x, None, o)
+    away = x - o
+    rho = np.linalg.norm(away, axis=-1)
+    inside = (rho <= rho0) & (rho > 0)
+    safe = np.where(inside, rho, 1.0)
+    gain = np.where(inside, eta * (1.0 / safe - 1.0 / rho0) / safe**3, 0.0)
+    return gain[..., None] * away

@@ -1,0 +1,1 @@
+"""Words and pictures for a person: tables (pandas) and figures (matplotlib, Agg backend)."""

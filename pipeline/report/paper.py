@@ -1,0 +1,7 @@
+"""Values reported by Duan et al. (2020), quoted for side-by-side comparison."""
+
+# Table 1 of the paper: imitation metrics of the toy example (§4.1).
+TABLE1 = {
+    "rmse": {"khatib": 0.37, "fajen": 0.41},
+    "procrustes": {"khatib": 3.06, "fajen": 0.92},
+}

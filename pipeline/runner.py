@@ -1,0 +1,193 @@
+"""Stage order, freshness and locking of a run folder.
+
+A stage's output is *fresh* when it exists, is complete, was computed from the config sections the
+stage reads as they are now (and from the same seed, for a stochastic stage), from input artifacts
+whose content is what it recorded, every report file it wrote is unchanged, and every upstream
+stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
+order in the YAML changes nothing either because the validated sections are compared.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import artifacts
+from pipeline.artifacts import Artifact
+from pipeline.config import Config, section_dump
+from pipeline.errors import LamicError, StageOrderError
+from pipeline.stages import STAGES, Stage, StageResult
+
+
+@dataclass(frozen=True)
+class Paths:
+    """Where one experiment's files live: runs/<name>/ and reports/<name>/ under ``root``."""
+
+    root: Path
+    name: str
+
+    @property
+    def runs(self) -> Path:
+        return self.root / "runs" / self.name
+
+    @property
+    def reports(self) -> Path:
+        return self.root / "reports" / self.name
+
+    def output(self, stage: Stage) -> Path:
+        return self.runs / stage.output
+
+
+@dataclass(frozen=True)
+class Status:
+    """A stage's state: 'fresh', 'stale', 'missing' or 'incomplete', with the reason."""
+
+    stage: str
+    state: str
+    reason: str = ""
+
+    @property
+    def fresh(self) -> bool:
+        return self.state == "fresh"
+
+
+def pipeline_for(config: Config) -> list[Stage]:
+    """The stages a config runs, in order. The toy example skips fit and fuse (DESIGN.md)."""
+    return [STAGES[name] for name in ("demos", "train-cdmp", "evaluate", "report")]
+
+
+def _diff(old, new, prefix: str = "") -> list[str]:
+    """Dotted key paths where two JSON-like values differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new)):
+            out += _diff(old.get(key), new.get(key), f"{prefix}.{key}" if prefix else key)
+        return out
+    return [] if old == new else [f"{prefix} ({json.dumps(old)} -> {json.dumps(new)})"]
+
+
+def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str, Status]) -> Status:
+    """Why a stage's output is or is not fresh (see the module docstring)."""
+    path = paths.output(stage)
+    if not path.exists():
+        return Status(stage.name, "missing", f"{path} does not exist")
+    try:
+        art = Artifact(path, stage.name)
+    except StageOrderError as err:
+        return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
+    changed = _diff(art.config, section_dump(config, stage.sections))
+    if changed:
+        return Status(stage.name, "stale", "config changed: " + ", ".join(changed))
+    if stage.stochastic and art.attrs.get("seed") != config.run.seed:
+        return Status(stage.name, "stale", f"run.seed changed ({art.attrs.get('seed')} -> {config.run.seed})")
+    for name in stage.inputs:
+        up = upstream[name]
+        if not up.fresh:
+            return Status(stage.name, "stale", f"upstream {name} is {up.state}")
+    recorded = art.inputs
+    for name in stage.inputs:
+        source = paths.output(STAGES[name])
+        if recorded.get(source.name) != Artifact(source, name).content_hash():
+            return Status(stage.name, "stale", f"input {source.name} changed since this stage ran")
+    for rel, digest in art.files.items():
+        target = paths.root / rel
+        if not target.exists():
+            return Status(stage.name, "stale", f"{rel} is missing")
+        if artifacts.sha256_bytes(target.read_bytes()) != digest:
+            return Status(stage.name, "stale", f"{rel} was changed after it was written")
+    return Status(stage.name, "fresh")
+
+
+def statuses(config: Config, paths: Paths) -> dict[str, Status]:
+    """Status of every stage of the config's pipeline, by name, in pipeline order."""
+    out: dict[str, Status] = {}
+    for stage in pipeline_for(config):
+        out[stage.name] = stage_status(stage, config, paths, out)
+    return out
+
+
+@contextmanager
+def locked(paths: Paths):
+    """Hold the run folder's lock, or refuse at once if another lamic process holds it.
+
+    The lock is an flock on runs/<run>/.lock: the kernel drops it when its holder dies, so a lock
+    left by a killed process never blocks a later run. Holding it, any temp file in the run or
+    report folder is a leftover of an interrupted writer and is removed.
+    """
+    paths.runs.mkdir(parents=True, exist_ok=True)
+    lock_path = paths.runs / ".lock"
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as err:
+        raise LamicError(f"{lock_path}: cannot create the run lock: {err.strerror}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            raise LamicError(
+                f"{paths.runs}: in use by lamic process {holder}; wait for it to finish"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        for folder in (paths.runs, paths.reports):
+            if folder.is_dir():
+                for stray in folder.glob(f"*{artifacts.TMP_MARK}*"):
+                    stray.unlink(missing_ok=True)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _check_writable(paths: Paths) -> None:
+    for folder in (paths.runs, paths.reports):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise LamicError(f"{folder}: cannot create the folder: {err.strerror}") from None
+        if not os.access(folder, os.W_OK):
+            raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
+
+
+def execute(stage: Stage, config: Config, paths: Paths, config_file: str, quiet: bool = True) -> Path:
+    """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``."""
+    upstream = statuses(config, paths)
+    for name in stage.inputs:
+        up = upstream[name]
+        if not up.fresh:
+            raise StageOrderError(
+                f"stage {stage.name} needs {name}, which is {up.state} ({up.reason}); "
+                f"run `lamic {name} --config {config_file}` or `lamic run --config {config_file}` first"
+            )
+    _check_writable(paths)
+    inputs = {name: Artifact(paths.output(STAGES[name]), name) for name in stage.inputs}
+    rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
+    result: StageResult = stage.run(config, inputs, rng, paths.reports)
+    files = {}
+    for rel, data in result.files.items():
+        target = paths.reports / rel
+        files[str(target.relative_to(paths.root))] = artifacts.write_file_atomic(target, data)
+    out = paths.output(stage)
+    artifacts.write_artifact(
+        out,
+        stage=stage.name,
+        config=section_dump(config, stage.sections),
+        inputs={inputs[n].path.name: inputs[n].content_hash() for n in stage.inputs},
+        seed=config.run.seed,
+        datasets=result.datasets,
+        attrs=result.attrs,
+        files=files,
+    )
+    return out
+
+
+def _stage_key(name: str) -> int:
+    """A stable integer per stage name, so each stage draws its own random stream from the seed."""
+    return int(artifacts.sha256_text(name)[:8], 16)
+

@@ -1,0 +1,57 @@
+"""What a stage is, and what it hands back to the runner."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.artifacts import Artifact, Data
+from pipeline.config import Config
+
+
+@dataclass
+class StageResult:
+    """A stage's output: datasets and attributes for its artifact, and report files by name."""
+
+    datasets: dict[str, Data]
+    attrs: dict = field(default_factory=dict)
+    files: dict[str, bytes] = field(default_factory=dict)
+
+
+# run(config, inputs by stage name, the stage's random generator, reports folder) -> StageResult
+StageFn = Callable[[Config, dict[str, Artifact], np.random.Generator, Path], StageResult]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One step of the pipeline.
+
+    Attributes
+    ----------
+    name : str
+        CLI name, e.g. "train-cdmp".
+    output : str
+        Artifact file name in runs/<run>/.
+    sections : tuple of str
+        Config sections the stage reads; a change in any marks it stale.
+    inputs : tuple of str
+        Upstream stages whose artifacts it reads.
+    stochastic : bool
+        Whether it draws random numbers, so that run.seed is part of its freshness.
+    run : callable
+        The stage itself, see StageFn.
+    reads, writes : str
+        One line each for the help text.
+    """
+
+    name: str
+    output: str
+    sections: tuple[str, ...]
+    inputs: tuple[str, ...]
+    stochastic: bool
+    run: StageFn
+    reads: str
+    writes: str

@@ -1,0 +1,100 @@
+"""Stage train-cdmp: fit the DMP of eq. (23) and reproduce it without and with each obstacle field.
+
+The demonstration (the first, for the toy's single one) is fitted in the DMP's coordinates: tanh
+space (22) when the robot has limits, the coordinates themselves otherwise. Each rollout spans the
+demonstration's duration at the configured integration step. A rollout that turns non-finite or
+leaves the demonstration's bounding box grown by ``divergence_margin`` is an error, never a result.
+
+Artifact: ``dmp/*`` (weights, start, goal, centres, widths) and, for each rollout name in
+``none`` and the configured fields, ``rollouts/<name>/{t, q, qd, xi, xid, x, xd, coupling}`` and
+``rollouts/<name>/min_distance``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.artifacts import Artifact, Data
+from pipeline.config import Config
+from pipeline.core import dmp as dmp_core
+from pipeline.core import fields as fields_core
+from pipeline.core.metrics import min_distance
+from pipeline.errors import LamicError
+from pipeline.stages.base import StageResult
+
+
+def coupling_for(name: str, params, obstacle: np.ndarray):
+    """The coupling term p(t, q, qd) of one field for the point robot (x = q)."""
+    if name == "khatib":
+        return lambda t, q, qd: fields_core.khatib(q, obstacle, params.eta, params.rho0)
+    return lambda t, q, qd: fields_core.fajen(q, qd, obstacle, params.gamma, params.beta)
+
+
+def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
+    spec = config.train_cdmp
+    demos = inputs["demos"]
+    t = demos.array("t", (None,))
+    q = demos.array("q", (None, t.shape[0], config.robot.dim))[0]
+    obstacle = np.asarray(config.obstacle.position, dtype=float)
+
+    bounds = None
+    y = q
+    if config.robot.lower is not None:
+        bounds = dmp_core.TanhBounds(np.asarray(config.robot.lower), np.asarray(config.robot.upper))
+        try:
+            y = bounds.to_free(q)
+        except ValueError:
+            raise LamicError(
+                f"{demos.path}: the demonstration touches or leaves robot.lower/robot.upper; "
+                "the limits must enclose it strictly"
+            ) from None
+    try:
+        model = dmp_core.fit(
+            t, y, n_basis=spec.n_basis, alpha=spec.alpha, kp=spec.kp, kv=spec.damping_gain, ridge=spec.ridge
+        )
+    except ValueError as err:
+        raise LamicError(f"{demos.path}: cannot fit a DMP: {err}") from None
+
+    n_steps = max(1, int(round(model.tau / spec.dt)))
+    box = (q.min(axis=0) - spec.divergence_margin, q.max(axis=0) + spec.divergence_margin)
+    datasets = {
+        "dmp/weights": Data(model.weights, "1"),
+        "dmp/start": Data(model.start, "1"),
+        "dmp/goal": Data(model.goal, "1"),
+        "dmp/centres": Data(model.centres, "1"),
+        "dmp/widths": Data(model.widths, "1"),
+    }
+    runs = [("none", None, None)] + [(n, p, coupling_for(n, p, obstacle)) for n, p in spec.fields.items()]
+    for name, params, coupling in runs:
+        try:
+            out = dmp_core.rollout(
+                model, dt=spec.dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=spec.damping, box=box
+            )
+        except dmp_core.DivergenceError as err:
+            shown = "" if params is None else ", ".join(f"{k}={v:g}" for k, v in params.model_dump().items())
+            raise LamicError(
+                f"train-cdmp: the {name} rollout diverged at {err}; parameters: {shown or 'no field'}, "
+                f"kp={spec.kp:g}, kv={spec.damping_gain:g}, dt={spec.dt:g}"
+            ) from None
+        x = out.q[0]
+        dist, _ = min_distance(x, obstacle)
+        group = f"rollouts/{name}"
+        datasets.update(
+            {
+                f"{group}/t": Data(out.t, "s"),
+                f"{group}/q": Data(x, "m"),
+                f"{group}/qd": Data(out.qd[0], "m/s"),
+                f"{group}/xi": Data(out.xi[0], "1"),
+                f"{group}/xid": Data(out.xid[0], "1/s"),
+                f"{group}/x": Data(x, "m"),
+                f"{group}/xd": Data(out.qd[0], "m/s"),
+                f"{group}/coupling": Data(out.coupling[0], "m"),
+                f"{group}/min_distance": Data(np.float64(dist), "m"),
+            }
+        )
+    return StageResult(
+        datasets=datasets,
+        attrs={"tau": model.tau, "rollouts": ",".join(name for name, _, _ in runs)},
+    )
