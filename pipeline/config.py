@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from pipeline.errors import LamicError
 
@@ -77,10 +77,19 @@ NonNegative = Annotated[float, Field(ge=0)]
 Point = Annotated[list[float], Field(min_length=2, max_length=3)]
 
 
+_RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
+
+
+def _run_name(name: str) -> str:
+    if not _RUN_NAME.fullmatch(name):
+        raise ValueError("a run name is 1-64 letters, digits, '_' or '-', starting with a letter or digit (no '/' or '..')")
+    return name
+
+
 class RunSection(Section):
     """Names the experiment: its artifacts go to runs/<name>/ and its reports to reports/<name>/."""
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")]
+    name: Annotated[str, AfterValidator(_run_name)]
     seed: Annotated[int, Field(ge=0)] = 0
 
 
@@ -259,12 +268,13 @@ def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
 
 def _describe(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    loc = ".".join(str(p) for p in first["loc"])
     message = first["msg"].removeprefix("Value error, ")
-    got = "" if first["type"] in ("missing", "value_error") else f" (got {first.get('input')!r})"
+    value = first.get("input")
+    got = "" if first["type"] == "missing" or isinstance(value, dict) else f" (got {value!r})"
     more = len(err.errors()) - 1
     tail = f"; and {more} more problem{'s' * (more > 1)}" if more else ""
-    return f"{source}: {loc}: {message}{got}{tail}"
+    return f"{source}: {loc + ': ' if loc else ''}{message}{got}{tail}"
 
 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:

@@ -1,0 +1,40 @@
+"""Shared fixtures: a copy of the toy config in a temporary working directory, and CLI helpers."""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+
+REPO = Path(__file__).resolve().parents[1]
+LAMIC = [sys.executable, "-m", "cli"]
+
+
+@pytest.fixture
+def workdir(tmp_path, monkeypatch) -> Path:
+    """A temporary working directory holding configs/toy.yaml; runs/ and reports/ go there."""
+    (tmp_path / "configs").mkdir()
+    shutil.copy(REPO / "configs" / "toy.yaml", tmp_path / "configs" / "toy.yaml")
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def lamic(*args: str):
+    """Invoke the CLI in-process; the result has exit_code, stdout and stderr."""
+    return CliRunner().invoke(app, list(args))
+
+
+def tree_hashes(root: Path) -> dict[str, str]:
+    """sha256 of every file under runs/ and reports/ of a working directory."""
+    out = {}
+    for sub in ("runs", "reports"):
+        for path in sorted((root / sub).rglob("*")):
+            if path.is_file():
+                out[str(path.relative_to(root))] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return out
