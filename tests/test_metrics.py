@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from scipy.linalg import orthogonal_procrustes
 from scipy.spatial import procrustes as scipy_procrustes
 from scipy.spatial.transform import Rotation
 
@@ -54,7 +55,10 @@ def test_a_mirror_image_is_clearly_different(d):
 def test_agrees_with_scipy_when_the_best_orthogonal_map_is_a_rotation(seed, d):
     rng = np.random.default_rng(seed)
     x = curve(d=d, seed=seed)
-    y = x @ rotation(d, seed + 1).T + 0.05 * rng.standard_normal(x.shape)
+    y = x @ rotation(d, seed + 1).T + 0.02 * rng.standard_normal(x.shape)
+    centred = [c - c.mean(axis=0) for c in (x, y)]
+    best, _ = orthogonal_procrustes(centred[1], centred[0])
+    assume(np.linalg.det(best) > 0)  # otherwise scipy's reflection beats every rotation
     # scipy normalises to unit Frobenius norm and also fits the best scale, so its disparity is
     # 1 - s^2 with s the sum of singular values; Algorithm 1 fixes both scales, d^2 = 2 K (1 - s).
     _, _, disparity = scipy_procrustes(x, y)
