@@ -1,6 +1,5 @@
 """The stages, in pipeline order. Each module reads its inputs, calls core/ and returns its output."""
 
-from pipeline.stages import demos, evaluate, report, train_cdmp
 from pipeline.stages.base import Stage, StageResult
 
 STAGES: dict[str, Stage] = {
@@ -12,7 +11,7 @@ STAGES: dict[str, Stage] = {
             sections=("robot", "demos"),
             inputs=(),
             stochastic=True,
-            run=demos.run,
+            module="demos",
             reads="the robot and demos sections",
             writes="runs/<run>/demos.h5: t, q, qd, x, xd of every demonstration",
         ),
@@ -22,7 +21,7 @@ STAGES: dict[str, Stage] = {
             sections=("robot", "obstacle", "train_cdmp"),
             inputs=("demos",),
             stochastic=False,
-            run=train_cdmp.run,
+            module="train_cdmp",
             reads="demos.h5 and the robot, obstacle and train_cdmp sections",
             writes="runs/<run>/cdmp.h5: the DMP and one rollout without obstacle and one per field",
         ),
@@ -32,7 +31,7 @@ STAGES: dict[str, Stage] = {
             sections=("obstacle", "evaluate"),
             inputs=("demos", "train-cdmp"),
             stochastic=False,
-            run=evaluate.run,
+            module="evaluate",
             reads="demos.h5, cdmp.h5 and the obstacle and evaluate sections",
             writes="runs/<run>/metrics.h5 and reports/<run>/metrics.json",
         ),
@@ -42,7 +41,7 @@ STAGES: dict[str, Stage] = {
             sections=("report",),
             inputs=("demos", "train-cdmp", "evaluate"),
             stochastic=False,
-            run=report.run,
+            module="report",
             reads="demos.h5, cdmp.h5, metrics.h5 and the report section",
             writes="reports/<run>/table1.csv, table1.md, fig4_toy.png (listed in runs/<run>/report.h5)",
         ),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib
+
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,8 +43,9 @@ class Stage:
         Upstream stages whose artifacts it reads.
     stochastic : bool
         Whether it draws random numbers, so that run.seed is part of its freshness.
-    run : callable
-        The stage itself, see StageFn.
+    module : str
+        The module under pipeline.stages whose ``run`` (a StageFn) is the stage. It is imported
+        only when the stage runs, so that `lamic status` need not load matplotlib.
     reads, writes : str
         One line each for the help text.
     """
@@ -52,6 +55,10 @@ class Stage:
     sections: tuple[str, ...]
     inputs: tuple[str, ...]
     stochastic: bool
-    run: StageFn
+    module: str
     reads: str
     writes: str
+
+    def run(self, config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
+        fn: StageFn = importlib.import_module(f"pipeline.stages.{self.module}").run
+        return fn(config, inputs, rng, reports)
