@@ -63,7 +63,12 @@ def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
     return cfg, runner.Paths(root=Path("."), name=cfg.run.name)
 
 
-def _run_one(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, quiet: bool) -> None:
+def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, skip: str):
+    """Run a stage unless it is fresh (and not forced); say which, unless quiet."""
+    if runner.statuses(cfg, paths)[stage.name].fresh and not force:
+        if not quiet:
+            typer.echo(f"{stage.name:<12} {skip}")
+        return
     start = time.perf_counter()
     out = runner.execute(stage, cfg, paths, str(config))
     if not quiet:
@@ -75,12 +80,7 @@ def _stage_command(stage: Stage):
     def command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
         cfg, paths = _setup(config, set_)
         with runner.locked(paths):
-            upstream = runner.statuses(cfg, paths)
-            if upstream[stage.name].fresh and not force:
-                if not quiet:
-                    typer.echo(f"{stage.name:<12} fresh, nothing to do (--force reruns it)")
-                return
-            _run_one(stage, cfg, paths, config, quiet)
+            _run_stale(stage, cfg, paths, config, force, quiet, "fresh, nothing to do (--force reruns it)")
 
     command.__doc__ = f"Run stage {stage.name}. Reads {stage.reads}. Writes {stage.writes}."
     return command
@@ -98,12 +98,7 @@ def run_command(config: ConfigOption, set_: SetOption = None, force: ForceOption
     cfg, paths = _setup(config, set_)
     with runner.locked(paths):
         for stage in runner.pipeline_for(cfg):
-            done = runner.statuses(cfg, paths)
-            if done[stage.name].fresh and not force:
-                if not quiet:
-                    typer.echo(f"{stage.name:<12} fresh, skipped")
-                continue
-            _run_one(stage, cfg, paths, config, quiet)
+            _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
     if not quiet:
         typer.echo(f"reports in {paths.reports}/")
 

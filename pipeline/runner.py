@@ -1,9 +1,9 @@
 """Stage order, freshness and locking of a run folder.
 
-A stage's output is *fresh* when it exists, is complete, was computed from the config sections the
-stage reads as they are now (and from the same seed, for a stochastic stage), from input artifacts
-whose content is what it recorded, every report file it wrote is unchanged, and every upstream
-stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
+A stage's output is *fresh* when it exists, is complete, still holds the content it was written
+with, was computed from the config sections the stage reads as they are now (and from the same
+seed, for a stochastic stage) and from input artifacts whose content is what it recorded, every
+report file it wrote is unchanged, and every upstream stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
 order in the YAML changes nothing either because the validated sections are compared.
 """
 
@@ -81,6 +81,8 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         art = Artifact(path, stage.name)
     except StageOrderError as err:
         return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
+    if art.content_hash() != art.attrs.get("content_sha256"):
+        return Status(stage.name, "stale", f"{path.name} was modified after it was written")
     changed = _diff(art.config, section_dump(config, stage.sections))
     if changed:
         return Status(stage.name, "stale", "config changed: " + ", ".join(changed))
@@ -155,7 +157,7 @@ def _check_writable(paths: Paths) -> None:
             raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
 
 
-def execute(stage: Stage, config: Config, paths: Paths, config_file: str, quiet: bool = True) -> Path:
+def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> Path:
     """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``."""
     upstream = statuses(config, paths)
     for name in stage.inputs:

@@ -75,8 +75,13 @@ def test_a_changed_input_artifact_marks_its_consumers_stale(done):
     with h5py.File(done / "runs" / "toy" / "cdmp.h5", "r+") as f:
         f["rollouts/fajen/x"][5, 1] += 0.01
     got = states()
-    assert got["train-cdmp"] == ["fresh"]
-    assert got["evaluate"] == ["stale", "input cdmp.h5 changed since this stage ran"]
+    assert got["train-cdmp"] == ["stale", "cdmp.h5 was modified after it was written"]
+    assert got["evaluate"] == ["stale", "upstream train-cdmp is stale"]
+    # An input replaced by a different valid artifact: the consumer sees the new content hash.
+    config = done / CONFIG
+    config.write_text(config.read_text().replace("kp: 400.0", "kp: 300.0"))
+    assert lamic("train-cdmp", "--config", CONFIG, "--quiet").exit_code == 0
+    assert states()["evaluate"] == ["stale", "input cdmp.h5 changed since this stage ran"]
 
 
 def test_an_edited_report_file_marks_the_report_stale(done):
