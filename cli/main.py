@@ -7,6 +7,7 @@ status 2; an interrupted command says so and exits 130.
 from __future__ import annotations
 
 import functools
+import json
 import sys
 import time
 from pathlib import Path
@@ -17,7 +18,7 @@ import typer
 from pipeline import __version__, runner
 from pipeline.config import Config, load_config
 from pipeline.errors import LamicError
-from pipeline.stages import STAGES, Stage
+from pipeline.stages import PIPELINES, Stage
 
 app = typer.Typer(
     name="lamic",
@@ -70,24 +71,67 @@ def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, for
             typer.echo(f"{stage.name:<12} {skip}")
         return
     start = time.perf_counter()
-    out = runner.execute(stage, cfg, paths, str(config))
+    out, summary = runner.execute(stage, cfg, paths, str(config))
     if not quiet:
         typer.echo(f"{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
+        if summary:
+            typer.echo(f"{'':<12} {summary}")
 
 
-def _stage_command(stage: Stage):
+def _stage_help(name: str) -> str:
+    """What a stage command reads and writes, for every pipeline that has the stage."""
+    parts = []
+    for kind, stages in PIPELINES.items():
+        for stage in stages:
+            if stage.name == name:
+                parts.append(f"[{kind}] Reads {stage.reads}. Writes {stage.writes}.")
+    if len({p.split("] ", 1)[1] for p in parts}) == 1:
+        parts = [parts[0].split("] ", 1)[1]]
+    return f"Run stage {name}. " + " ".join(parts)
+
+
+def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool) -> None:
+    cfg, paths = _setup(config, sets)
+    stages = runner.pipeline_for(cfg)
+    if name not in stages:
+        raise LamicError(
+            f"{config}: stage {name} is not part of the {cfg.kind} pipeline; its stages are {', '.join(stages)}"
+        )
+    with runner.locked(paths):
+        _run_stale(stages[name], cfg, paths, config, force, quiet, "fresh, nothing to do (--force reruns it)")
+
+
+def _stage_command(name: str):
     @_guarded
     def command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
-        cfg, paths = _setup(config, set_)
-        with runner.locked(paths):
-            _run_stale(stage, cfg, paths, config, force, quiet, "fresh, nothing to do (--force reruns it)")
+        _run_named_stage(name, config, set_, force, quiet)
 
-    command.__doc__ = f"Run stage {stage.name}. Reads {stage.reads}. Writes {stage.writes}."
+    command.__doc__ = _stage_help(name)
     return command
 
 
-for _stage in STAGES.values():
-    app.command(name=_stage.name)(_stage_command(_stage))
+@app.command("demos", help=_stage_help("demos"))
+@_guarded
+def demos_command(
+    config: ConfigOption,
+    set_: SetOption = None,
+    force: ForceOption = False,
+    quiet: QuietOption = False,
+    from_: Annotated[
+        Path | None,
+        typer.Option("--from", help="Import recorded demonstrations (CSV or demos.h5) instead of the config's source."),
+    ] = None,
+):
+    sets = list(set_ or [])
+    if from_ is not None:
+        # The same as a demos section {kind: file, path: FILE}; the artifact records it as config.
+        sets.append("demos=" + json.dumps({"kind": "file", "path": str(from_.resolve())}))
+    _run_named_stage("demos", config, sets, force, quiet)
+
+
+for _name in dict.fromkeys(stage.name for stages in PIPELINES.values() for stage in stages):
+    if _name != "demos":
+        app.command(name=_name)(_stage_command(_name))
 
 
 @app.command("run")
@@ -97,7 +141,7 @@ def run_command(config: ConfigOption, set_: SetOption = None, force: ForceOption
     every stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
     cfg, paths = _setup(config, set_)
     with runner.locked(paths):
-        for stage in runner.pipeline_for(cfg):
+        for stage in runner.pipeline_for(cfg).values():
             _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
     if not quiet:
         typer.echo(f"reports in {paths.reports}/")

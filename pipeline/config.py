@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from pipeline.errors import LamicError
 
@@ -215,8 +215,20 @@ class ReportSection(Section):
     dpi: Annotated[int, Field(ge=50, le=600)] = 120
 
 
-class Config(Section):
-    """A whole experiment. Today: the toy example (paper §4.1)."""
+class Experiment(Section):
+    """Base of a whole experiment config; ``source`` is the file it was read from."""
+
+    _source: str = PrivateAttr("")
+
+    @property
+    def source(self) -> str:
+        return self._source
+
+
+class ToyConfig(Experiment):
+    """The toy example (paper §4.1): one 2-D demonstration, a DMP per field, Table 1."""
+
+    kind: ClassVar[str] = "toy"
 
     run: RunSection
     robot: PointRobot
@@ -243,6 +255,144 @@ class Config(Section):
                 f"radius {self.obstacle.safety_radius:g} m: the motion would start in collision"
             )
         return self
+
+
+ICUB_RIGHT_ARM = [
+    "r_shoulder_pitch",
+    "r_shoulder_roll",
+    "r_shoulder_yaw",
+    "r_elbow",
+    "r_wrist_prosup",
+    "r_wrist_pitch",
+    "r_wrist_yaw",
+]
+
+
+class UrdfRobot(Section):
+    """An arm from a URDF: an iCub model shipped in icub-models (``model``) or a file (``urdf``).
+
+    The defaults are the paper's: iCubGazeboV2_5, its 7 right-arm joints and the r_hand frame.
+    Every joint not in ``joints`` is locked, at ``locked[name]`` (rad) or else at 0.
+    """
+
+    kind: Literal["urdf"]
+    model: str | None = "iCubGazeboV2_5"
+    urdf: str | None = None
+    joints: Annotated[list[str], Field(min_length=1)] = ICUB_RIGHT_ARM
+    frame: str = "r_hand"
+    base_xyz: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    base_rpy: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    locked: dict[str, float] = {}
+
+    @model_validator(mode="after")
+    def _source(self):
+        if self.urdf is not None and "model" in self.model_fields_set:
+            raise ValueError("give robot.model or robot.urdf, not both")
+        if len(set(self.joints)) != len(self.joints):
+            raise ValueError("robot.joints names a joint twice")
+        return self
+
+
+JointVector = Annotated[list[float], Field(min_length=1)]
+
+
+class SyntheticDemos(Section):
+    """Kinesthetic-style demonstrations from start through via to end posture (rad).
+
+    Each demonstration has its own duration (relative spread ``duration_spread``), its own
+    smooth timing warp (``warp``, fraction of the phase), its own smooth joint deviation
+    (``deviation``, rad, zero at neither end) and white sensor noise on q (``noise``, rad) and qd
+    (``velocity_noise``, rad/s), all drawn from the run seed.
+    """
+
+    kind: Literal["synthetic"]
+    count: Annotated[int, Field(ge=1, le=1000)] = 5
+    duration: Positive = 8.0
+    dt: Positive = 0.02
+    start: JointVector
+    via: JointVector
+    end: JointVector
+    via_at: Annotated[float, Field(gt=0, lt=1)] = 0.5
+    deviation: NonNegative = 0.03
+    duration_spread: Annotated[float, Field(ge=0, lt=0.5)] = 0.08
+    warp: Annotated[float, Field(ge=0, lt=0.3)] = 0.08
+    noise: NonNegative = 1e-3
+    velocity_noise: NonNegative = 5e-3
+    margin: NonNegative = 0.02
+
+    @model_validator(mode="after")
+    def _postures(self):
+        if not len(self.start) == len(self.via) == len(self.end):
+            raise ValueError("start, via and end need one value per joint each")
+        if self.duration / self.dt < 2.0:
+            raise ValueError(f"duration / dt must give at least 2 time steps, got {self.duration / self.dt:.3g}")
+        return self
+
+
+class FileDemos(Section):
+    """Recorded demonstrations from a CSV or HDF5 file; see pipeline.stages.demos for the format.
+
+    ``path`` is relative to the config file's folder. ``dt`` is the step of the common time grid
+    every demonstration is resampled to.
+    """
+
+    kind: Literal["file"]
+    path: str
+    dt: Positive = 0.02
+    margin: NonNegative = 0.0
+
+
+class Fit(Section):
+    """EM for a GMM of ``components`` Gaussians, eq. (1)-(3), on [t, x, xd] and on [t, q, qd]."""
+
+    components: Annotated[int, Field(ge=1, le=100)] = 5
+    max_iter: Annotated[int, Field(ge=1, le=100_000)] = 300
+    tol: Positive = 1e-7
+    reg_covar: Positive = 1e-6
+    init: Literal["kmeans++", "time"] = "kmeans++"
+
+
+class Fuse(Section):
+    """GMR (4)-(8), null-space IK (9)-(10) and the Gaussian product (11).
+
+    ``damping`` is the largest damping of the damped least-squares pseudo-inverse, reached at a
+    singularity; it fades to 0 once the smallest singular value of J exceeds ``singular_value``.
+    ``feedback`` (0-1) feeds the IK's Cartesian error back: 0 is the open-loop rule (9) as
+    printed, 1 corrects each step's drift. ``regularisation`` is added to every covariance before
+    it is inverted.
+    """
+
+    damping: Positive = 0.02
+    singular_value: Positive = 0.02
+    feedback: Annotated[float, Field(ge=0, le=1)] = 1.0
+    regularisation: Positive = 1e-8
+
+
+class ArmConfig(Experiment):
+    """The arm experiment (paper §4.2): demonstrations, GMMs and the fused trajectory."""
+
+    kind: ClassVar[str] = "arm"
+
+    run: RunSection
+    robot: UrdfRobot
+    obstacle: Obstacle
+    demos: Annotated[SyntheticDemos | FileDemos, Field(discriminator="kind")]
+    fit: Fit = Fit()
+    fuse: Fuse = Fuse()
+    report: ReportSection = ReportSection()
+
+    @model_validator(mode="after")
+    def _dimensions(self):
+        if len(self.obstacle.position) != 3:
+            raise ValueError("obstacle.position needs 3 coordinates for an arm")
+        n = len(self.robot.joints)
+        if isinstance(self.demos, SyntheticDemos) and len(self.demos.start) != n:
+            raise ValueError(f"demos.start, via and end need {n} values, one per robot.joints")
+        return self
+
+
+Config = ToyConfig | ArmConfig
+MODELS = {"point": ToyConfig, "urdf": ArmConfig}
 
 
 # --------------------------------------------------------------------------------------------
@@ -298,10 +448,27 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
     if not isinstance(raw, dict):
         raise LamicError(f"{path}: the config must be a mapping of sections, got {type(raw).__name__}")
     raw = apply_overrides(raw, overrides or [], str(path))
+    kind = raw.get("robot", {}).get("kind") if isinstance(raw.get("robot"), dict) else None
+    if kind not in MODELS:
+        raise LamicError(f"{path}: robot.kind: expected one of {', '.join(map(repr, MODELS))} (got {kind!r})")
+    _resolve_paths(raw, path.parent)
     try:
-        return Config.model_validate(raw)
+        config = MODELS[kind].model_validate(raw)
     except ValidationError as err:
         raise LamicError(_describe(err, str(path))) from None
+    config._source = str(path)
+    return config
+
+
+# Config keys naming files; relative ones are resolved against the config file's folder.
+PATH_KEYS = (("robot", "urdf"), ("demos", "path"))
+
+
+def _resolve_paths(raw: dict, folder: Path) -> None:
+    for section, key in PATH_KEYS:
+        node = raw.get(section)
+        if isinstance(node, dict) and isinstance(node.get(key), str):
+            node[key] = str((folder / node[key]).resolve())
 
 
 def section_dump(config: Config, names: tuple[str, ...]) -> dict:

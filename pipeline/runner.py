@@ -20,9 +20,9 @@ import numpy as np
 
 from pipeline import artifacts
 from pipeline.artifacts import Artifact
-from pipeline.config import Config, section_dump
+from pipeline.config import PATH_KEYS, Config, section_dump
 from pipeline.errors import LamicError, StageOrderError
-from pipeline.stages import STAGES, Stage, StageResult
+from pipeline.stages import PIPELINES, Stage, StageResult
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,27 @@ class Status:
         return self.state == "fresh"
 
 
-def pipeline_for(config: Config) -> list[Stage]:
-    """The stages a config runs, in order. The toy example skips fit and fuse (DESIGN.md)."""
-    return [STAGES[name] for name in ("demos", "train-cdmp", "evaluate", "report")]
+def pipeline_for(config: Config) -> dict[str, Stage]:
+    """The stages a config runs, by name, in order. The toy example skips fit and fuse (DESIGN.md)."""
+    return {stage.name: stage for stage in PIPELINES[config.kind]}
+
+
+def external_files(stage: Stage, config: Config) -> list[Path]:
+    """Files outside runs/ that a stage reads because its config sections name them."""
+    files = []
+    for section, key in PATH_KEYS:
+        if section in stage.sections:
+            value = getattr(getattr(config, section), key, None)
+            if value:
+                files.append(Path(value))
+    return files
+
+
+def _file_hash(path: Path) -> str | None:
+    try:
+        return artifacts.sha256_bytes(path.read_bytes())
+    except OSError:
+        return None
 
 
 def _diff(old, new, prefix: str = "") -> list[str]:
@@ -93,10 +111,14 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         if not up.fresh:
             return Status(stage.name, "stale", f"upstream {name} is {up.state}")
     recorded = art.inputs
+    stages = pipeline_for(config)
     for name in stage.inputs:
-        source = paths.output(STAGES[name])
+        source = paths.output(stages[name])
         if recorded.get(source.name) != Artifact(source, name).content_hash():
             return Status(stage.name, "stale", f"input {source.name} changed since this stage ran")
+    for path in external_files(stage, config):
+        if recorded.get(str(path)) != _file_hash(path):
+            return Status(stage.name, "stale", f"input file {path} changed or is missing")
     for rel, digest in art.files.items():
         target = paths.root / rel
         if not target.exists():
@@ -109,7 +131,7 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
 def statuses(config: Config, paths: Paths) -> dict[str, Status]:
     """Status of every stage of the config's pipeline, by name, in pipeline order."""
     out: dict[str, Status] = {}
-    for stage in pipeline_for(config):
+    for stage in pipeline_for(config).values():
         out[stage.name] = stage_status(stage, config, paths, out)
     return out
 
@@ -157,8 +179,11 @@ def _check_writable(paths: Paths) -> None:
             raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
 
 
-def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> Path:
-    """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``."""
+def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tuple[Path, str]:
+    """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``.
+
+    Returns the artifact's path and the stage's one-line summary.
+    """
     upstream = statuses(config, paths)
     for name in stage.inputs:
         up = upstream[name]
@@ -168,7 +193,14 @@ def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> Pat
                 f"run `lamic {name} --config {config_file}` or `lamic run --config {config_file}` first"
             )
     _check_writable(paths)
-    inputs = {name: Artifact(paths.output(STAGES[name]), name) for name in stage.inputs}
+    stages = pipeline_for(config)
+    inputs = {name: Artifact(paths.output(stages[name]), name) for name in stage.inputs}
+    recorded = {inputs[n].path.name: inputs[n].content_hash() for n in stage.inputs}
+    for path in external_files(stage, config):
+        digest = _file_hash(path)
+        if digest is None:
+            raise LamicError(f"{config.source}: {path} cannot be read")
+        recorded[str(path)] = digest
     rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
     result: StageResult = stage.run(config, inputs, rng, paths.reports)
     files = {}
@@ -180,13 +212,13 @@ def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> Pat
         out,
         stage=stage.name,
         config=section_dump(config, stage.sections),
-        inputs={inputs[n].path.name: inputs[n].content_hash() for n in stage.inputs},
+        inputs=recorded,
         seed=config.run.seed,
         datasets=result.datasets,
         attrs=result.attrs,
         files=files,
     )
-    return out
+    return out, result.summary
 
 
 def _stage_key(name: str) -> int:

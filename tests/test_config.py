@@ -70,7 +70,8 @@ def test_bad_values_name_the_file_and_the_key(override, fragment):
         ("run: {name: toy\n", "not valid YAML"),
         ("run: !!python/object/apply:os.system ['true']\n", "could not determine a constructor"),
         ("run: {name: a}\nrun: {name: b}\n", "duplicate key 'run'"),
-        ("run: {name: a}\n", "robot: Field required"),
+        ("run: {name: a}\n", "robot.kind: expected one of 'point', 'urdf' (got None)"),
+        ("run: {name: a}\nrobot: {kind: point}\n", "obstacle: Field required"),
     ],
 )
 def test_bad_files_are_one_line_errors(tmp_path, text, fragment):

@@ -1,51 +1,89 @@
-"""The stages, in pipeline order. Each module reads its inputs, calls core/ and returns its output."""
+"""The stages and the two pipelines they form. Each stage module reads its inputs, calls core/ and
+returns its output; its module is imported only when it runs."""
 
 from pipeline.stages.base import Stage, StageResult
 
-STAGES: dict[str, Stage] = {
-    s.name: s
-    for s in (
-        Stage(
-            name="demos",
-            output="demos.h5",
-            sections=("robot", "demos"),
-            inputs=(),
-            stochastic=True,
-            module="demos",
-            reads="the robot and demos sections",
-            writes="runs/<run>/demos.h5: t, q, qd, x, xd of every demonstration",
-        ),
-        Stage(
-            name="train-cdmp",
-            output="cdmp.h5",
-            sections=("robot", "obstacle", "train_cdmp"),
-            inputs=("demos",),
-            stochastic=False,
-            module="train_cdmp",
-            reads="demos.h5 and the robot, obstacle and train_cdmp sections",
-            writes="runs/<run>/cdmp.h5: the DMP and one rollout without obstacle and one per field",
-        ),
-        Stage(
-            name="evaluate",
-            output="metrics.h5",
-            sections=("obstacle", "evaluate"),
-            inputs=("demos", "train-cdmp"),
-            stochastic=False,
-            module="evaluate",
-            reads="demos.h5, cdmp.h5 and the obstacle and evaluate sections",
-            writes="runs/<run>/metrics.h5 and reports/<run>/metrics.json",
-        ),
-        Stage(
-            name="report",
-            output="report.h5",
-            sections=("report",),
-            inputs=("demos", "train-cdmp", "evaluate"),
-            stochastic=False,
-            module="report",
-            reads="demos.h5, cdmp.h5, metrics.h5 and the report section",
-            writes="reports/<run>/table1.csv, table1.md, fig4_toy.png (listed in runs/<run>/report.h5)",
-        ),
-    )
-}
+DEMOS = Stage(
+    name="demos",
+    output="demos.h5",
+    sections=("robot", "demos"),
+    inputs=(),
+    stochastic=True,
+    module="demos",
+    reads="the robot and demos sections (and demos.path for recorded data)",
+    writes="runs/<run>/demos.h5: t, q, qd, x, xd of every demonstration on one time grid",
+)
 
-__all__ = ["STAGES", "Stage", "StageResult"]
+# The toy example (paper §4.1): one demonstration feeds train-cdmp directly, once per field.
+TOY = (
+    DEMOS,
+    Stage(
+        name="train-cdmp",
+        output="cdmp.h5",
+        sections=("robot", "obstacle", "train_cdmp"),
+        inputs=("demos",),
+        stochastic=False,
+        module="train_cdmp",
+        reads="demos.h5 and the robot, obstacle and train_cdmp sections",
+        writes="runs/<run>/cdmp.h5: the DMP and one rollout without obstacle and one per field",
+    ),
+    Stage(
+        name="evaluate",
+        output="metrics.h5",
+        sections=("obstacle", "evaluate"),
+        inputs=("demos", "train-cdmp"),
+        stochastic=False,
+        module="evaluate",
+        reads="demos.h5, cdmp.h5 and the obstacle and evaluate sections",
+        writes="runs/<run>/metrics.h5 and reports/<run>/metrics.json",
+    ),
+    Stage(
+        name="report",
+        output="report.h5",
+        sections=("report",),
+        inputs=("demos", "train-cdmp", "evaluate"),
+        stochastic=False,
+        module="report",
+        reads="demos.h5, cdmp.h5, metrics.h5 and the report section",
+        writes="reports/<run>/table1.csv, table1.md, fig4_toy.png (listed in runs/<run>/report.h5)",
+    ),
+)
+
+# The arm experiment (paper §4.2), as far as it is built: demonstrations, GMMs, fusion.
+ARM = (
+    DEMOS,
+    Stage(
+        name="fit",
+        output="gmm.h5",
+        sections=("fit",),
+        inputs=("demos",),
+        stochastic=True,
+        module="fit",
+        reads="demos.h5 and the fit section",
+        writes="runs/<run>/gmm.h5: GMMs over [t, x, xd] and [t, q, qd] with their log-likelihood traces",
+    ),
+    Stage(
+        name="fuse",
+        output="fused.h5",
+        sections=("robot", "fuse"),
+        inputs=("demos", "fit"),
+        stochastic=False,
+        module="fuse",
+        reads="demos.h5, gmm.h5 and the robot and fuse sections",
+        writes="runs/<run>/fused.h5: GMR in both spaces, the null-space IK and the fused joint trajectory",
+    ),
+    Stage(
+        name="report",
+        output="report.h5",
+        sections=("report",),
+        inputs=("demos", "fit", "fuse"),
+        stochastic=False,
+        module="report_arm",
+        reads="demos.h5, gmm.h5, fused.h5 and the report section",
+        writes="reports/<run>/fig5_gmm.png and fused_joints.png (listed in runs/<run>/report.h5)",
+    ),
+)
+
+PIPELINES: dict[str, tuple[Stage, ...]] = {"toy": TOY, "arm": ARM}
+
+__all__ = ["PIPELINES", "Stage", "StageResult"]

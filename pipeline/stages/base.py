@@ -16,11 +16,13 @@ from pipeline.config import Config
 
 @dataclass
 class StageResult:
-    """A stage's output: datasets and attributes for its artifact, and report files by name."""
+    """A stage's output: datasets and attributes for its artifact, report files by name, and a
+    one-line summary of what it found, for the person who ran it."""
 
     datasets: dict[str, Data]
     attrs: dict = field(default_factory=dict)
     files: dict[str, bytes] = field(default_factory=dict)
+    summary: str = ""
 
 
 # run(config, inputs by stage name, the stage's random generator, reports folder) -> StageResult

@@ -1,0 +1,206 @@
+"""Robot kinematics behind one small interface: end-effector position, its Jacobian, joint limits.
+
+Two kinds sit behind it:
+
+* ``PointRobot``: the toy's point, whose coordinates are its Cartesian position (identity FK);
+* ``UrdfArm``: a serial chain of a URDF through pinocchio, reduced to the configured joints with
+  every other joint locked at a configured posture, placed in the world by a base transform.
+
+Positions are in m in the world frame, joint values in rad (m for prismatic joints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import LamicError
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Joint limits, each shape (n_joints,); lower < upper."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class Robot:
+    """The kinematics a stage needs. Subclasses set ``joint_names``, ``limits`` and ``task_dim``."""
+
+    joint_names: tuple[str, ...]
+    limits: Limits | None
+    task_dim: int
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    def fk_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector position and Jacobian at one configuration.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n_joints,)
+
+        Returns
+        -------
+        x : ndarray, shape (task_dim,)
+            m, world frame.
+        jacobian : ndarray, shape (task_dim, n_joints)
+            dx/dq, m/rad.
+        """
+        raise NotImplementedError
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """End-effector positions for a batch, shape (..., n_joints) -> (..., task_dim)."""
+        q = np.asarray(q, dtype=float)
+        flat = q.reshape(-1, self.n_joints)
+        out = np.array([self.fk_jacobian(row)[0] for row in flat])
+        return out.reshape(*q.shape[:-1], self.task_dim)
+
+    def cartesian(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """x = FK(q) and xd = J(q) qd for a batch, shapes (..., n_joints) -> (..., task_dim)."""
+        q = np.asarray(q, dtype=float)
+        qd = np.asarray(qd, dtype=float)
+        flat_q, flat_qd = q.reshape(-1, self.n_joints), qd.reshape(-1, self.n_joints)
+        x = np.empty((flat_q.shape[0], self.task_dim))
+        xd = np.empty_like(x)
+        for k, (qk, qdk) in enumerate(zip(flat_q, flat_qd)):
+            x[k], jac = self.fk_jacobian(qk)
+            xd[k] = jac @ qdk
+        shape = (*q.shape[:-1], self.task_dim)
+        return x.reshape(shape), xd.reshape(shape)
+
+
+class PointRobot(Robot):
+    """Identity kinematics in 2-D or 3-D, with optional box limits."""
+
+    def __init__(self, dim: int, limits: Limits | None = None):
+        self.task_dim = dim
+        self.joint_names = tuple("xyz"[:dim])
+        self.limits = limits
+
+    def fk_jacobian(self, q):
+        q = np.asarray(q, dtype=float)
+        return q.copy(), np.eye(self.task_dim)
+
+
+def _rpy_matrix(rpy) -> np.ndarray:
+    """Rotation matrix of roll-pitch-yaw angles (rad), R = Rz(yaw) Ry(pitch) Rx(roll) as in URDF."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def _choices(names) -> str:
+    return ", ".join(sorted(names))
+
+
+class UrdfArm(Robot):
+    """A URDF chain through pinocchio, reduced to ``joints``; FK of ``frame``'s origin.
+
+    Parameters
+    ----------
+    urdf : Path
+        The URDF file.
+    joints : list of str
+        The active joints, in the order of q. Each must be a one-dimensional joint.
+    frame : str
+        The end-effector frame.
+    base_xyz, base_rpy : sequence of 3 floats
+        Placement of the URDF's root in the world (m, rad; URDF roll-pitch-yaw convention).
+    locked : dict of str -> float
+        Posture of locked joints; a locked joint not named here stays at its neutral value (0).
+    source : str
+        How to name the model in errors (the config key that chose it).
+    """
+
+    task_dim = 3
+
+    def __init__(self, urdf: Path, joints, frame: str, base_xyz, base_rpy, locked: dict, source: str):
+        import pinocchio as pin  # imported here so that the toy never loads it
+
+        self._pin = pin
+        if not Path(urdf).is_file():
+            raise LamicError(f"{source}: URDF file {urdf} does not exist")
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+        except (ValueError, RuntimeError) as err:
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            raise LamicError(f"{source}: {urdf} is not a readable URDF: {first}") from None
+        names = [model.names[i] for i in range(1, model.njoints)]
+        for key, group in (("joints", joints), ("locked", locked)):
+            for name in group:
+                if name not in names:
+                    raise LamicError(f"{source}: robot.{key}: unknown joint {name!r}; valid joints: {_choices(names)}")
+        for name in joints:
+            if model.joints[model.getJointId(name)].nq != 1:
+                raise LamicError(f"{source}: robot.joints: {name!r} is not a one-dimensional joint")
+        reference = pin.neutral(model)
+        for name, value in locked.items():
+            if name in joints:
+                raise LamicError(f"{source}: robot.locked: {name!r} is an active joint; lock only the others")
+            reference[model.joints[model.getJointId(name)].idx_q] = value
+        lock_ids = [model.getJointId(n) for n in names if n not in joints]
+        reduced = pin.buildReducedModel(model, lock_ids, reference) if lock_ids else model
+        if not reduced.existFrame(frame):
+            bodies = [f.name for f in reduced.frames if f.type == pin.FrameType.BODY]
+            raise LamicError(f"{source}: robot.frame: unknown frame {frame!r}; valid frames: {_choices(bodies)}")
+
+        self._model = reduced
+        self._data = reduced.createData()
+        self._frame = reduced.getFrameId(frame)
+        # q follows the config's joint order; pinocchio's follows the URDF's.
+        self._index = np.array([reduced.joints[reduced.getJointId(n)].idx_q for n in joints])
+        self._columns = np.array([reduced.joints[reduced.getJointId(n)].idx_v for n in joints])
+        self._q = pin.neutral(reduced)
+        lower = reduced.lowerPositionLimit[self._index].copy()
+        upper = reduced.upperPositionLimit[self._index].copy()
+        for name, lo, hi in zip(joints, lower, upper):
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise LamicError(
+                    f"{source}: joint {name!r} has limits [{lo:g}, {hi:g}] in {urdf}; need finite lower < upper"
+                )
+        self.joint_names = tuple(joints)
+        self.limits = Limits(lower, upper)
+        self._rotation = _rpy_matrix(base_rpy)
+        self._offset = np.asarray(base_xyz, dtype=float)
+
+    def fk_jacobian(self, q):
+        pin = self._pin
+        self._q[self._index] = q
+        pin.computeJointJacobians(self._model, self._data, self._q)
+        pin.updateFramePlacements(self._model, self._data)
+        x = self._data.oMf[self._frame].translation
+        jac = pin.getFrameJacobian(self._model, self._data, self._frame, pin.LOCAL_WORLD_ALIGNED)[:3, self._columns]
+        return self._rotation @ x + self._offset, self._rotation @ jac
+
+
+def icub_model_file(name: str, source: str) -> Path:
+    """The URDF of an iCub model shipped in the icub-models wheel (never downloaded)."""
+    import icub_models
+
+    available = icub_models.get_robot_names()
+    if name not in available:
+        raise LamicError(f"{source}: robot.model: unknown model {name!r}; valid models: {_choices(available)}")
+    return Path(icub_models.get_model_file(name))
+
+
+def make_robot(config) -> Robot:
+    """The robot a config's ``robot`` section describes (a config.PointRobot or config.UrdfRobot)."""
+    spec = config.robot
+    if spec.kind == "point":
+        limits = None if spec.lower is None else Limits(np.asarray(spec.lower), np.asarray(spec.upper))
+        return PointRobot(spec.dim, limits)
+    source = config.source or "config"
+    urdf = Path(spec.urdf) if spec.urdf is not None else icub_model_file(spec.model, source)
+    return UrdfArm(urdf, spec.joints, spec.frame, spec.base_xyz, spec.base_rpy, spec.locked, source)
