@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-CONFIGS := configs/toy.yaml
+CONFIGS := configs/toy.yaml configs/icub_transport.yaml
 
 .PHONY: install test reproduce clean
 

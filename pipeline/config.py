@@ -286,8 +286,11 @@ class UrdfRobot(Section):
 
     @model_validator(mode="after")
     def _source(self):
-        if self.urdf is not None and "model" in self.model_fields_set:
+        explicit_model = self.model is not None and "model" in self.model_fields_set
+        if self.urdf is not None and explicit_model:
             raise ValueError("give robot.model or robot.urdf, not both")
+        if self.urdf is None and self.model is None:
+            raise ValueError("give robot.model (an icub-models name) or robot.urdf (a file)")
         if len(set(self.joints)) != len(self.joints):
             raise ValueError("robot.joints names a joint twice")
         return self

@@ -62,14 +62,14 @@ def pipeline_for(config: Config) -> dict[str, Stage]:
     return {stage.name: stage for stage in PIPELINES[config.kind]}
 
 
-def external_files(stage: Stage, config: Config) -> list[Path]:
-    """Files outside runs/ that a stage reads because its config sections name them."""
-    files = []
+def external_files(stage: Stage, config: Config) -> dict[str, Path]:
+    """Files outside runs/ that a stage reads because its config sections name them, by key."""
+    files = {}
     for section, key in PATH_KEYS:
         if section in stage.sections:
             value = getattr(getattr(config, section), key, None)
             if value:
-                files.append(Path(value))
+                files[f"{section}.{key}"] = Path(value)
     return files
 
 
@@ -116,7 +116,7 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         source = paths.output(stages[name])
         if recorded.get(source.name) != Artifact(source, name).content_hash():
             return Status(stage.name, "stale", f"input {source.name} changed since this stage ran")
-    for path in external_files(stage, config):
+    for path in external_files(stage, config).values():
         if recorded.get(str(path)) != _file_hash(path):
             return Status(stage.name, "stale", f"input file {path} changed or is missing")
     for rel, digest in art.files.items():
@@ -196,10 +196,11 @@ def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tup
     stages = pipeline_for(config)
     inputs = {name: Artifact(paths.output(stages[name]), name) for name in stage.inputs}
     recorded = {inputs[n].path.name: inputs[n].content_hash() for n in stage.inputs}
-    for path in external_files(stage, config):
+    for key, path in external_files(stage, config).items():
         digest = _file_hash(path)
         if digest is None:
-            raise LamicError(f"{config.source}: {path} cannot be read")
+            state = "cannot be read" if path.exists() else "does not exist"
+            raise LamicError(f"{config.source}: {key}: {path} {state}")
         recorded[str(path)] = digest
     rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
     result: StageResult = stage.run(config, inputs, rng, paths.reports)

@@ -7,6 +7,7 @@ import shutil
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -38,3 +39,12 @@ def tree_hashes(root: Path) -> dict[str, str]:
             if path.is_file():
                 out[str(path.relative_to(root))] = hashlib.sha256(path.read_bytes()).hexdigest()
     return out
+
+
+@pytest.fixture(scope="session")
+def icub():
+    """The paper's arm: iCubGazeboV2_5's right arm from the icub-models wheel."""
+    from pipeline.config import ICUB_RIGHT_ARM
+    from pipeline.robots import UrdfArm, icub_model_file
+
+    return UrdfArm(icub_model_file("iCubGazeboV2_5", "test"), ICUB_RIGHT_ARM, "r_hand", [0.05, 0, 0.6], [0, 0, np.pi], {}, "test")

@@ -92,12 +92,12 @@ def _initial_responsibilities(x: np.ndarray, h: int, init: str, rng: np.random.G
     return resp
 
 
-def _m_step(x: np.ndarray, resp: np.ndarray, reg: float):
+def _m_step(x: np.ndarray, resp: np.ndarray, reg: np.ndarray):
     weights = resp.sum(axis=0)  # (H,)
     means = (resp.T @ x) / weights[:, None]
     diff = x[None, :, :] - means[:, None, :]  # (H, N, D)
     cov = np.einsum("hn,hnd,hne->hde", resp.T, diff, diff) / weights[:, None, None]
-    cov = 0.5 * (cov + cov.transpose(0, 2, 1)) + reg * np.eye(x.shape[1])
+    cov = 0.5 * (cov + cov.transpose(0, 2, 1)) + np.diag(reg)
     return weights / x.shape[0], means, cov
 
 
@@ -124,9 +124,11 @@ def fit_gmm(
     max_iter : int
         Iteration cap.
     tol : float
-        Stop when the mean log-likelihood per sample improves by less than this.
+        Stop when the mean log-likelihood per sample improves by less than this (or falls).
     reg_covar : float
-        Added to every covariance's diagonal, in the data's squared units; keeps them invertible.
+        Fraction of each dimension's variance over all samples that is added to every
+        covariance's diagonal: it keeps the covariances invertible and, being relative, treats
+        dimensions in s, rad and rad/s alike.
     init : {"kmeans++", "time"}
 
     Returns
@@ -150,32 +152,40 @@ def fit_gmm(
         raise ValueError(
             f"{n} samples are too few for {n_components} components in {d} dimensions: need at least {n_components * (d + 1)}"
         )
+    spread = x.var(axis=0)
+    reg = reg_covar * np.where(spread > 0, spread, 1.0)
     resp = _initial_responsibilities(x, n_components, init, rng)
     trace: list[float] = []
     sample_loglik = rng.random(n)  # before the first E-step, re-seeding picks samples at random
     reseeded = np.zeros(n_components, dtype=int)
     converged = False
     for _ in range(max_iter):
-        weak = resp.sum(axis=0) < d + 1
-        if np.any(weak):
-            for k in np.flatnonzero(weak):
-                if reseeded[k] >= 3:
-                    raise CollapseError(
-                        f"component {k} collapsed onto fewer than {d + 1} samples three times; "
-                        f"use fewer components or more data"
-                    )
-                reseeded[k] += 1
-                # Re-seed it on the samples the mixture explains worst.
-                worst = np.argsort(sample_loglik)[: 2 * (d + 1)]
-                resp[:, k] = 0.0
-                resp[worst] = 0.0
-                resp[worst, k] = 1.0
-        priors, means, cov = _m_step(x, resp, reg_covar)
+        # Re-seeding one component can starve another, so repeat until every component has
+        # support; each component may be re-seeded three times in all.
+        reseeded_now = False
+        while (weak := np.flatnonzero(resp.sum(axis=0) < d + 1)).size:
+            reseeded_now = True
+            if np.any(reseeded[weak] >= 3):
+                k = int(weak[np.argmax(reseeded[weak] >= 3)])
+                raise CollapseError(
+                    f"component {k} collapsed onto fewer than {d + 1} samples three times; "
+                    "use fewer components or more data"
+                )
+            reseeded[weak] += 1
+            # Each weak component gets its own block of the samples explained worst.
+            worst = np.argsort(sample_loglik)[: weak.size * (d + 1)].reshape(weak.size, d + 1)
+            resp[:, weak] = 0.0
+            for k, rows in zip(weak, worst):
+                resp[rows] = 0.0
+                resp[rows, k] = 1.0
+        priors, means, cov = _m_step(x, resp, reg)
         log_p = log_gaussian(x, means, cov) + np.log(priors)
         sample_loglik = logsumexp(log_p, axis=1)
         resp = np.exp(log_p - sample_loglik[:, None])
         trace.append(float(sample_loglik.mean()))
-        if len(trace) > 1 and abs(trace[-1] - trace[-2]) < tol:
+        # The covariance floor makes each M-step a slightly perturbed maximiser, so near the
+        # optimum the likelihood may dip by a hair instead of rising: that also ends EM.
+        if len(trace) > 1 and not reseeded_now and trace[-1] - trace[-2] < tol:
             converged = True
             break
     return Gmm(priors=priors, means=means, covariances=cov, log_likelihood=np.asarray(trace), converged=converged)

@@ -1,0 +1,118 @@
+"""Figures of the arm experiment: the GMMs over the demonstrations (paper Figure 5) and the fused
+joint trajectory with its uncertainty and the joint limits."""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Ellipse  # noqa: E402
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _ellipse(ax, mean: np.ndarray, cov: np.ndarray, **style) -> None:
+    """The 1-sigma contour of a 2-D Gaussian."""
+    values, vectors = np.linalg.eigh(cov)
+    angle = np.degrees(np.arctan2(vectors[1, 1], vectors[0, 1]))
+    width, height = 2 * np.sqrt(np.maximum(values[::-1], 0.0))
+    ax.add_patch(Ellipse(mean, width, height, angle=angle, **style))
+
+
+def figure5(
+    t: np.ndarray,
+    x: np.ndarray,
+    q: np.ndarray,
+    cartesian: tuple[np.ndarray, np.ndarray],
+    joint: tuple[np.ndarray, np.ndarray],
+    joint_names: list[str],
+    dpi: int,
+) -> bytes:
+    """Demonstrations in gray with the GMM's components (1-sigma ellipses of the (t, .) marginals).
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+    x : ndarray, shape (M, K, 3)
+    q : ndarray, shape (M, K, n)
+    cartesian, joint : (means (H, D), covariances (H, D, D))
+        The two GMMs, time in dimension 0.
+    joint_names : list of str
+    """
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), dpi=dpi, sharex=True)
+    panels = [(x, cartesian, i, f"{'xyz'[i]} (m)") for i in range(3)]
+    panels += [(q, joint, j, f"{joint_names[j]} (rad)") for j in range(3)]
+    for ax, (data, (means, covs), i, label) in zip(axes.flat, panels):
+        for demo in data:
+            ax.plot(t, demo[:, i], color="0.6", lw=0.8)
+        for mean, cov in zip(means, covs):
+            dims = [0, 1 + i]
+            _ellipse(ax, mean[dims], cov[np.ix_(dims, dims)], facecolor="tab:red", alpha=0.35, edgecolor="tab:red")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("t (s)")
+    axes[0, 0].set_title("Cartesian GMM")
+    axes[1, 0].set_title("Joint GMM")
+    fig.suptitle("GMM of the demonstrations (gray) with 1-sigma components (red), cf. paper Figure 5")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def fused_joints(
+    t: np.ndarray,
+    q_demos: np.ndarray,
+    mean: np.ndarray,
+    std: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    joint_names: list[str],
+    dpi: int,
+) -> bytes:
+    """Each joint's fused mean with a +-2 sigma band, the demonstrations and the joint limits.
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+    q_demos : ndarray, shape (M, K, n)
+    mean, std : ndarray, shape (K, n)
+    lower, upper : ndarray, shape (n,)
+    """
+    n = mean.shape[1]
+    cols = 4
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(14, 3.2 * rows), dpi=dpi, sharex=True, squeeze=False)
+    for j, ax in enumerate(axes.flat):
+        if j >= n:
+            ax.axis("off")
+            continue
+        for demo in q_demos:
+            ax.plot(t, demo[:, j], color="0.7", lw=0.7)
+        ax.fill_between(t, mean[:, j] - 2 * std[:, j], mean[:, j] + 2 * std[:, j], color="tab:blue", alpha=0.25)
+        ax.plot(t, mean[:, j], color="tab:blue", lw=1.6)
+        for limit in (lower[j], upper[j]):
+            ax.axhline(limit, color="k", ls="--", lw=0.9)
+        ax.set_title(joint_names[j], fontsize=9)
+        ax.set_ylabel("rad")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    handles = [
+        plt.Line2D([], [], color="0.7", lw=0.7, label="demonstrations"),
+        plt.Line2D([], [], color="tab:blue", lw=1.6, label="fused mean"),
+        matplotlib.patches.Patch(color="tab:blue", alpha=0.25, label="fused ±2σ"),
+        plt.Line2D([], [], color="k", ls="--", lw=0.9, label="joint limits"),
+    ]
+    fig.legend(handles=handles, loc="lower right", ncol=4, fontsize=9)
+    fig.suptitle("Fused joint trajectory (Gaussian product of Cartesian and joint constraints)")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return _png(fig)
