@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import artifacts
+from pipeline import __version__, artifacts
 from pipeline.artifacts import Artifact
 from pipeline.config import PATH_KEYS, Config, section_dump
 from pipeline.errors import LamicError, StageOrderError
@@ -101,6 +101,8 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
     if art.content_hash() != art.attrs.get("content_sha256"):
         return Status(stage.name, "stale", f"{path.name} was modified after it was written")
+    if art.attrs.get("lamic_version") != __version__:
+        return Status(stage.name, "stale", f"written by lamic {art.attrs.get('lamic_version')}, this is {__version__}")
     changed = _diff(art.config, section_dump(config, stage.sections))
     if changed:
         return Status(stage.name, "stale", "config changed: " + ", ".join(changed))

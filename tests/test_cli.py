@@ -137,3 +137,11 @@ def test_the_console_entry_point_prints_no_traceback(workdir):
     )
     assert proc.returncode == 2
     assert proc.stderr == "lamic: error: configs/missing.yaml: config file not found\n"
+
+
+def test_an_artifact_of_another_lamic_version_is_stale(done):
+    with h5py.File(done / "runs" / "toy" / "demos.h5", "r+") as f:
+        f.attrs["lamic_version"] = "0.0.1"
+    got = states()
+    assert got["demos"][0] == "stale" and "written by lamic 0.0.1" in got["demos"][1]
+    assert got["train-cdmp"] == ["stale", "upstream demos is stale"]
