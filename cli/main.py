@@ -71,11 +71,13 @@ def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, for
             typer.echo(f"{stage.name:<12} {skip}")
         return
     start = time.perf_counter()
-    out, summary = runner.execute(stage, cfg, paths, str(config))
+    out, result = runner.execute(stage, cfg, paths, str(config))
+    for warning in result.warnings:
+        typer.echo(f"lamic: warning: {warning}", err=True)
     if not quiet:
         typer.echo(f"{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
-        if summary:
-            typer.echo(f"{'':<12} {summary}")
+        if result.summary:
+            typer.echo(f"{'':<12} {result.summary}")
 
 
 def _stage_help(name: str) -> str:

@@ -1,5 +1,6 @@
 # The paper's transportation task on the iCub right arm (Duan et al. 2020, §4.2), as far as it is
-# built: five demonstrations, GMMs in Cartesian and joint space, and the fused trajectory.
+# built: five demonstrations, GMMs in Cartesian and joint space, the fused trajectory, the
+# constrained DMP with the Fajen field, and CrKR learning of the field's hyperparameters.
 # Every value the paper does not give is a choice made here, and says why. Units: m, s, rad.
 
 run:
@@ -56,6 +57,33 @@ fuse:
   singular_value: 0.02   # damping starts below this smallest singular value of J
   feedback: 1.0          # closed-loop IK: each step corrects the previous step's Cartesian error
   regularisation: 1.0e-8
+
+train_cdmp:
+  n_basis: 40            # choice: RBFs over the 8 s movement
+  alpha: 4.0             # choice
+  kp: 1600.0             # choice: stiffness of (23) in tanh space; kv = 2 sqrt(kp)
+  ridge: 1.0e-8
+  dt: 0.04               # choice: 200 integration steps over the 8 s movement
+  damping: 1.0e-2        # tanh-space damping of the field's map near a joint limit
+  limit_margin: 0.01     # a fused trajectory closer than this to a limit is pulled inside
+  pinv_damping: 1.0e-3   # m; damping of J^+ in the Cartesian-to-joint map of the field
+  fields:
+    fajen:               # the paper's field for the arm
+      gamma: 1260.0      # the paper's learned value, used by this reproduction
+      beta: 3.2          # the paper's learned value
+
+learn_hyper:
+  runs: 5                # the paper's
+  initial: 20            # the paper's
+  trials: 800            # the paper's
+  ridge: 0.5             # the paper's lambda
+  bandwidth: 0.02        # choice: m, the kernel's length scale over obstacle positions
+  region: [0.05, 0.05, 0.05]   # choice: training obstacles within +-5 cm of obstacle.position
+  gamma_range: [300.0, 30000.0] # choice: the initial samples' gamma, log-uniform
+  beta_range: [0.5, 10.0]      # choice: the initial samples' beta, log-uniform
+  exploration: 0.3       # choice: noise std in log units per unit of CrKR sigma(s)
+  penalty: 20.0          # choice: cost per unit of relative safety-radius shortfall (see README)
+  heldout: 50            # choice: greedy rollouts at held-out obstacles per run
 
 report:
   dpi: 120

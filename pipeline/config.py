@@ -184,8 +184,8 @@ class Fields(Section):
         return [(name, f) for name, f in (("khatib", self.khatib), ("fajen", self.fajen)) if f is not None]
 
 
-class TrainCdmp(Section):
-    """DMP of eq. (23) fitted to the demonstration and reproduced with and without each field."""
+class DmpSection(Section):
+    """The DMP of eq. (23): basis, gains, weight ridge, integration step, tanh-space damping."""
 
     n_basis: Annotated[int, Field(ge=2, le=500)] = 30
     alpha: Positive = 4.0
@@ -194,13 +194,74 @@ class TrainCdmp(Section):
     ridge: NonNegative = 1e-8
     dt: Positive = 1e-3
     damping: Positive = 1e-3
-    divergence_margin: Positive = 1.0
-    fields: Fields
 
     @property
     def damping_gain(self) -> float:
         """Kv of (23); critical damping 2 sqrt(Kp) unless given."""
         return self.kv if self.kv is not None else 2.0 * math.sqrt(self.kp)
+
+
+class TrainCdmp(DmpSection):
+    """The toy's DMP, fitted to the demonstration and reproduced without and with each field."""
+
+    divergence_margin: Positive = 1.0
+    fields: Fields
+
+
+class ArmTrainCdmp(DmpSection):
+    """The arm's constrained DMP in tanh space, reproduced without and with one Cartesian field.
+
+    ``limit_margin`` (rad): a fused trajectory closer than this to a joint limit is pulled inside,
+    with a warning. ``pinv_damping`` (m): damping of the pseudo-inverse that maps the field to the
+    joints.
+    """
+
+    dt: Positive = 0.04
+    damping: Positive = 1e-2
+    limit_margin: Positive = 0.01
+    pinv_damping: Positive = 1e-3
+    fields: Fields
+
+    @model_validator(mode="after")
+    def _one(self):
+        if len(self.fields.items()) != 1:
+            raise ValueError("the arm reproduces with one field: give fields.fajen or fields.khatib, not both")
+        return self
+
+
+class LearnHyper(Section):
+    """CrKR learning of the Fajen field's (gamma, beta) as a function of the obstacle position.
+
+    Paper sizes: ``initial`` samples, then ``trials`` per run, for ``runs`` runs with different
+    seeds. Actions are a = (log gamma, log beta), so gamma > 0 and beta > 0 whatever a is; the
+    initial actions are drawn log-uniformly from the ``gamma_range`` and ``beta_range`` boxes,
+    whose centre (in log space) is the CrKR prior mean. Trial obstacles are drawn uniformly from
+    the box ``obstacle.position +- region`` (m). Exploration noise has standard deviation
+    ``exploration`` (in log units) times the CrKR sigma(s). The cost is the Procrustes distance of
+    the Cartesian path to the fused one plus ``penalty`` * max(0, r - d_min) / r for a minimum
+    obstacle distance d_min below the safety radius r. ``heldout`` greedy rollouts at obstacles
+    drawn from the same region test the final policies.
+    """
+
+    runs: Annotated[int, Field(ge=1, le=100)] = 5
+    initial: Annotated[int, Field(ge=1, le=10_000)] = 20
+    trials: Annotated[int, Field(ge=1, le=100_000)] = 800
+    ridge: Positive = 0.5
+    bandwidth: Positive = 0.05
+    region: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [0.05, 0.05, 0.05]
+    gamma_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [100.0, 5000.0]
+    beta_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [0.5, 10.0]
+    exploration: Positive = 0.5
+    penalty: NonNegative = 5.0
+    heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        for key in ("gamma_range", "beta_range"):
+            lo, hi = getattr(self, key)
+            if not lo < hi:
+                raise ValueError(f"learn_hyper.{key} needs low < high, got [{lo:g}, {hi:g}]")
+        return self
 
 
 class Evaluate(Section):
@@ -372,7 +433,7 @@ class Fuse(Section):
 
 
 class ArmConfig(Experiment):
-    """The arm experiment (paper §4.2): demonstrations, GMMs and the fused trajectory."""
+    """The arm experiment (paper §4.2): demonstrations, GMMs, fusion, CDMP and CrKR."""
 
     kind: ClassVar[str] = "arm"
 
@@ -382,6 +443,8 @@ class ArmConfig(Experiment):
     demos: Annotated[SyntheticDemos | FileDemos, Field(discriminator="kind")]
     fit: Fit = Fit()
     fuse: Fuse = Fuse()
+    train_cdmp: ArmTrainCdmp
+    learn_hyper: LearnHyper = LearnHyper()
     report: ReportSection = ReportSection()
 
     @model_validator(mode="after")

@@ -54,6 +54,14 @@ class Robot:
         """
         raise NotImplementedError
 
+    def fk_jacobian_batch(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``fk_jacobian`` for a batch: q (B, n_joints) -> x (B, task_dim), J (B, task_dim, n_joints)."""
+        x = np.empty((q.shape[0], self.task_dim))
+        jac = np.empty((q.shape[0], self.task_dim, self.n_joints))
+        for b, row in enumerate(q):
+            x[b], jac[b] = self.fk_jacobian(row)
+        return x, jac
+
     def fk(self, q: np.ndarray) -> np.ndarray:
         """End-effector positions for a batch, shape (..., n_joints) -> (..., task_dim)."""
         q = np.asarray(q, dtype=float)
@@ -163,6 +171,8 @@ class UrdfArm(Robot):
         self._index = np.array([reduced.joints[reduced.getJointId(n)].idx_q for n in joints])
         self._columns = np.array([reduced.joints[reduced.getJointId(n)].idx_v for n in joints])
         self._q = pin.neutral(reduced)
+        # When q already is pinocchio's configuration (the usual case), skip the reordering.
+        self._natural = reduced.nq == len(joints) and np.array_equal(self._index, np.arange(len(joints)))
         lower = reduced.lowerPositionLimit[self._index].copy()
         upper = reduced.upperPositionLimit[self._index].copy()
         for name, lo, hi in zip(joints, lower, upper):
@@ -175,14 +185,29 @@ class UrdfArm(Robot):
         self._rotation = _rpy_matrix(base_rpy)
         self._offset = np.asarray(base_xyz, dtype=float)
 
-    def fk_jacobian(self, q):
+    def _model_frame(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Position and linear Jacobian of the frame in the URDF root's frame."""
         pin = self._pin
-        self._q[self._index] = q
-        pin.computeJointJacobians(self._model, self._data, self._q)
-        pin.updateFramePlacements(self._model, self._data)
-        x = self._data.oMf[self._frame].translation
-        jac = pin.getFrameJacobian(self._model, self._data, self._frame, pin.LOCAL_WORLD_ALIGNED)[:3, self._columns]
+        if self._natural:
+            full = q
+        else:
+            self._q[self._index] = q
+            full = self._q
+        # computeFrameJacobian runs the forward kinematics and places this one frame (~2 us).
+        jac = pin.computeFrameJacobian(self._model, self._data, full, self._frame, pin.LOCAL_WORLD_ALIGNED)
+        position = self._data.oMf[self._frame].translation
+        return position, (jac[:3] if self._natural else jac[:3, self._columns])
+
+    def fk_jacobian(self, q):
+        x, jac = self._model_frame(q)
         return self._rotation @ x + self._offset, self._rotation @ jac
+
+    def fk_jacobian_batch(self, q):
+        x = np.empty((q.shape[0], 3))
+        jac = np.empty((q.shape[0], 3, self.n_joints))
+        for b, row in enumerate(q):
+            x[b], jac[b] = self._model_frame(row)
+        return x @ self._rotation.T + self._offset, np.einsum("ij,bjk->bik", self._rotation, jac)
 
 
 def icub_model_file(name: str, source: str) -> Path:

@@ -181,10 +181,10 @@ def _check_writable(paths: Paths) -> None:
             raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
 
 
-def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tuple[Path, str]:
+def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tuple[Path, StageResult]:
     """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``.
 
-    Returns the artifact's path and the stage's one-line summary.
+    Returns the artifact's path and the stage's result (for its summary and warnings).
     """
     upstream = statuses(config, paths)
     for name in stage.inputs:
@@ -221,7 +221,7 @@ def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tup
         attrs=result.attrs,
         files=files,
     )
-    return out, result.summary
+    return out, result
 
 
 def _stage_key(name: str) -> int:

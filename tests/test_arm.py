@@ -16,6 +16,13 @@ from pipeline.core.demos import to_common_grid
 from tests.conftest import REPO, lamic, tree_hashes
 
 ICUB = "configs/icub_transport.yaml"
+# learn-hyper at a test's size: the paper's sizes are for `make reproduce`
+SMALL = [
+    *("--set", "learn_hyper.runs=2"),
+    *("--set", "learn_hyper.initial=5"),
+    *("--set", "learn_hyper.trials=20"),
+    *("--set", "learn_hyper.heldout=4"),
+]
 
 
 @pytest.fixture(scope="module")
@@ -27,7 +34,7 @@ def icub_run(tmp_path_factory):
     cwd = os.getcwd()
     os.chdir(root)
     try:
-        result = lamic("run", "--config", ICUB)
+        result = lamic("run", "--config", ICUB, *SMALL)
     finally:
         os.chdir(cwd)
     assert result.exit_code == 0, result.stderr
@@ -50,9 +57,10 @@ def read(run_root, name):
 
 def test_the_icub_pipeline_runs_and_every_stage_is_fresh_after(icub_run, monkeypatch):
     monkeypatch.chdir(icub_run)
-    status = lamic("status", "--config", ICUB).stdout.split("\n")
-    assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in ("demos", "fit", "fuse", "report")]
-    for name in ("fig5_gmm.png", "fused_joints.png"):
+    status = lamic("status", "--config", ICUB, *SMALL).stdout.split("\n")
+    stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "report")
+    assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in stages]
+    for name in ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "joints.png"):
         assert (icub_run / "reports" / "icub_transport" / name).read_bytes()[:4] == b"\x89PNG"
 
 
@@ -111,6 +119,8 @@ def test_another_arm_works_with_no_code_change(tmp_path, monkeypatch):
         "demos": {"kind": "synthetic", "count": 4, "duration": 2.0, "dt": 0.02,
                   "start": [-0.5, 0.2, 1.0, 0.0], "via": [0.0, 0.5, 1.4, 0.2], "end": [0.5, 0.3, 1.2, -0.2]},
         "fit": {"components": 3},
+        "train_cdmp": {"fields": {"fajen": {"gamma": 1000.0, "beta": 3.0}}},
+        "learn_hyper": {"runs": 1, "initial": 3, "trials": 3, "heldout": 2},
     }
     (tmp_path / "arm4.yaml").write_text(yaml.safe_dump(config))
     monkeypatch.chdir(tmp_path)

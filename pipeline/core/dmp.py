@@ -18,7 +18,7 @@ caller's (m for the toy, rad for joints).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -58,6 +58,8 @@ class TanhBounds:
 
     lower: np.ndarray
     upper: np.ndarray
+    half_range: np.ndarray = field(init=False, repr=False)  # q_e of (21)
+    centre: np.ndarray = field(init=False, repr=False)  # q_o of (21)
 
     def __post_init__(self):
         lower = np.asarray(self.lower, dtype=float)
@@ -68,16 +70,8 @@ class TanhBounds:
             raise ValueError(f"bounds need finite lower < upper, got lower={lower}, upper={upper}")
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
-
-    @property
-    def half_range(self) -> np.ndarray:
-        """q_e of (21), shape (n_dims,)."""
-        return 0.5 * (self.upper - self.lower)
-
-    @property
-    def centre(self) -> np.ndarray:
-        """q_o of (21), shape (n_dims,)."""
-        return 0.5 * (self.upper + self.lower)
+        object.__setattr__(self, "half_range", 0.5 * (upper - lower))
+        object.__setattr__(self, "centre", 0.5 * (upper + lower))
 
     def to_bounded(self, xi: np.ndarray) -> np.ndarray:
         """q = q_e tanh(xi) + q_o, eq. (21); shape preserved.
@@ -325,7 +319,9 @@ def rollout(
     xi, xid, q, qd, p_all = (np.zeros(shape) for _ in range(5))
     x = np.broadcast_to(dmp.start, (batch, n_dims)).copy()
     v = np.broadcast_to(dmp.start_velocity, (batch, n_dims)).copy()
-    tau2 = dmp.tau**2
+    gain = dt / dmp.tau**2
+    pull = dmp.kp * dmp.goal + forcing  # (steps+1, n_dims): the state-independent part of (23)
+    drag = dmp.tau * dmp.kv
     for k in range(n_steps + 1):
         if bounds is None:
             q_k, qd_k = x, v
@@ -333,25 +329,25 @@ def rollout(
             slope = bounds.derivative(x)
             q_k, qd_k = bounds.to_bounded(x), slope * v
         xi[:, k], xid[:, k], q[:, k], qd[:, k] = x, v, q_k, qd_k
-        _check(k, t[k], (x, v, q_k), box, q_k)
+        _check(k, t[k], x, v, box, q_k)
         if k == n_steps:
             break
-        acc = dmp.kp * (dmp.goal - x) - dmp.tau * dmp.kv * v + forcing[k]
+        acc = pull[k] - dmp.kp * x - drag * v
         if coupling is not None:
             p = np.asarray(coupling(t[k], q_k, qd_k), dtype=float)
             p_all[:, k] = p
-            if not np.all(np.isfinite(p)):
+            if not np.isfinite(p).all():
                 raise DivergenceError(k, t[k], "the coupling term is not finite")
             acc = acc + (p if bounds is None else damped_inverse(slope, damping) * p)
-        v = v + dt * acc / tau2
-        x = x + dt * v
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught by _check
+            v = v + gain * acc
+            x = x + dt * v
     return Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=p_all)
 
 
-def _check(step: int, time: float, arrays, box, q) -> None:
-    for a in arrays:
-        if not np.all(np.isfinite(a)):
-            raise DivergenceError(step, time, "the state is not finite")
+def _check(step: int, time: float, x, v, box, q) -> None:
+    if not (np.isfinite(x).all() and np.isfinite(v).all()):
+        raise DivergenceError(step, time, "the state is not finite")
     if box is not None:
         lower, upper = box
         outside = (q < lower) | (q > upper)

@@ -1,7 +1,8 @@
 """Obstacle coupling terms: the Fajen steering field (12)-(14) and the Khatib potential (32).
 
 Both take positions and velocities in Cartesian space, vectorised over any leading dimensions:
-``x`` and ``xd`` of shape (..., d) with d = 2 or 3, the obstacle ``o`` of shape (d,). Positions are
+``x`` and ``xd`` of shape (..., d) with d = 2 or 3, the obstacle ``o`` of shape (d,) or (..., d),
+and parameters that are scalars or broadcast against the leading dimensions. Positions are
 in m, velocities in m/s; the result is the coupling term p of (23), shape (..., d). p enters (23)
 beside tau^2 xi'', so it carries the coordinate's unit (m): gamma is then in s and eta in m^4.
 """
@@ -14,16 +15,9 @@ import numpy as np
 _PARALLEL = 1e-12
 
 
-def _cross_norm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """|a x b| for 2-D or 3-D vectors, shape (...,)."""
-    if a.shape[-1] == 2:
-        return np.abs(a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0])
-    return np.linalg.norm(np.cross(a, b), axis=-1)
-
-
 def _check_dims(x: np.ndarray, xd: np.ndarray | None, o: np.ndarray) -> None:
     d = x.shape[-1]
-    if d not in (2, 3) or o.shape != (d,) or (xd is not None and xd.shape != x.shape):
+    if d not in (2, 3) or o.shape[-1:] != (d,) or (xd is not None and xd.shape != x.shape):
         shapes = f"x {x.shape}, o {o.shape}" + ("" if xd is None else f", xd {xd.shape}")
         raise ValueError(f"need x and xd of shape (..., d) and o of shape (d,), d in (2, 3); got {shapes}")
 
@@ -35,7 +29,8 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     R xd = r/|r| x xd = (xd (xd . a) - a |xd|^2) / |a x xd| with a = o - x: the component of -a
     orthogonal to the motion, scaled to |xd|. The path therefore turns away from the obstacle.
 
-    phi (13) is computed as atan2(|a x xd|, a . xd), which keeps its precision near 0 and pi.
+    phi (13) is computed as atan2(|a x xd|, a . xd), with |a x xd|^2 = |a|^2 |xd|^2 - (a . xd)^2
+    (Lagrange's identity), which holds in 2-D and 3-D alike and is cheap for small batches.
 
     The field is exactly zero where
       * the obstacle is behind the motion, a . xd <= 0 (phi >= pi/2): steering only reacts to what
@@ -48,10 +43,10 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     Parameters
     ----------
     x, xd : ndarray, shape (..., d)
-    obstacle : ndarray, shape (d,)
-    gamma : float
+    obstacle : ndarray, shape (d,) or (..., d)
+    gamma : float or ndarray, shape (...)
         Strength, >= 0, s.
-    beta : float
+    beta : float or ndarray, shape (...)
         Angular decay, 1/rad, > 0.
 
     Returns
@@ -63,12 +58,15 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     o = np.asarray(obstacle, dtype=float)
     _check_dims(x, xd, o)
     a = o - x
-    along = np.sum(a * xd, axis=-1)
-    across = _cross_norm(a, xd)
-    scale = np.linalg.norm(a, axis=-1) * np.linalg.norm(xd, axis=-1)
-    active = (along > 0) & (across > _PARALLEL * scale)
+    along = np.einsum("...i,...i->...", a, xd)
+    if not (along > 0).any():  # every obstacle behind its motion: nothing to steer
+        return np.zeros(np.broadcast_shapes(x.shape, o.shape))
+    dist2 = np.einsum("...i,...i->...", a, a)
+    speed2 = np.einsum("...i,...i->...", xd, xd)
+    scale2 = dist2 * speed2
+    across = np.sqrt(np.maximum(scale2 - along * along, 0.0))
+    active = (along > 0) & (across * across > _PARALLEL**2 * scale2)
     phi = np.arctan2(across, along)
-    speed2 = np.sum(xd * xd, axis=-1)
     turned = xd * along[..., None] - a * speed2[..., None]
     gain = np.where(active, gamma * phi * np.exp(-beta * phi) / np.where(active, across, 1.0), 0.0)
     return gain[..., None] * turned
@@ -84,10 +82,10 @@ def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.n
     Parameters
     ----------
     x : ndarray, shape (..., d)
-    obstacle : ndarray, shape (d,)
-    eta : float
+    obstacle : ndarray, shape (d,) or (..., d)
+    eta : float or ndarray, shape (...)
         Gain, >= 0, m^4.
-    rho0 : float
+    rho0 : float or ndarray, shape (...)
         Threshold distance, m, > 0.
 
     Returns

@@ -92,6 +92,38 @@ def procrustes_distance(x1: np.ndarray, x2: np.ndarray) -> float:
     return float(np.sqrt(np.sum((a - b @ w.T) ** 2)))
 
 
+def procrustes_distance_batch(curves: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """``procrustes_distance`` of each of B curves to one reference, vectorised.
+
+    Parameters
+    ----------
+    curves : ndarray, shape (B, K, d)
+    reference : ndarray, shape (K, d)
+
+    Returns
+    -------
+    ndarray, shape (B,)
+    """
+    curves = np.asarray(curves, dtype=float)
+    ref = normalise(_pair(reference, reference, min_points=3)[0])
+    if curves.ndim != 3 or curves.shape[1:] != ref.shape:
+        raise ValueError(f"need curves of shape (B, {ref.shape[0]}, {ref.shape[1]}), got {curves.shape}")
+    if not np.all(np.isfinite(curves)):
+        raise ValueError("a curve has a non-finite value")
+    k = curves.shape[1]
+    centred = curves - curves.mean(axis=1, keepdims=True)
+    size = np.sqrt(np.sum(centred**2, axis=(1, 2)) / k)
+    if np.any(size <= 1e-12 * np.maximum(1.0, np.abs(curves).max(axis=(1, 2)))):
+        raise ValueError("a curve collapsed to a point has no shape to compare")
+    a = centred / size[:, None, None]
+    # Kabsch for every curve: W = U diag(1, .., sign det(U V^T)) V^T, M = sum_k ref_k a_k^T
+    u, _, vt = np.linalg.svd(np.einsum("kd,bke->bde", ref, a))
+    signs = np.ones((curves.shape[0], ref.shape[1]))
+    signs[:, -1] = np.where(np.linalg.det(u @ vt) < 0, -1.0, 1.0)
+    w = (u * signs[:, None, :]) @ vt
+    return np.sqrt(np.sum((ref[None] - a @ w.transpose(0, 2, 1)) ** 2, axis=(1, 2)))
+
+
 def rmse(x1: np.ndarray, x2: np.ndarray) -> float:
     """Root mean square of the pointwise Euclidean distance, sqrt(mean_k |x1_k - x2_k|^2).
 

@@ -116,3 +116,99 @@ def fused_joints(
     fig.suptitle("Fused joint trajectory (Gaussian product of Cartesian and joint constraints)")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return _png(fig)
+
+
+def _sphere(ax, centre: np.ndarray, radius: float) -> None:
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    ax.plot_surface(
+        centre[0] + radius * np.cos(u) * np.sin(v),
+        centre[1] + radius * np.sin(u) * np.sin(v),
+        centre[2] + radius * np.cos(v),
+        color="k",
+        alpha=0.15,
+        linewidth=0,
+    )
+
+
+def figure7(
+    t: np.ndarray, paths: dict[str, tuple[np.ndarray, dict]], obstacle: np.ndarray, safety: float, dpi: int
+) -> bytes:
+    """Cartesian paths in 3-D and per axis with the obstacle and its safety sphere (paper Figure 7).
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+    paths : dict of label -> (x of shape (K, 3), matplotlib line style)
+    obstacle : ndarray, shape (3,)
+    safety : float
+        m.
+    """
+    fig = plt.figure(figsize=(13, 6), dpi=dpi)
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    for label, (x, style) in paths.items():
+        ax3.plot(x[:, 0], x[:, 1], x[:, 2], label=label, **style)
+    ax3.scatter(*obstacle, color="k", s=30, label="obstacle")
+    _sphere(ax3, obstacle, safety)
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("z (m)")
+    ax3.set_box_aspect((1, 1, 1))
+    ax3.legend(loc="upper left", fontsize=8)
+    for i in range(3):
+        ax = fig.add_subplot(3, 2, 2 * i + 2)
+        for label, (x, style) in paths.items():
+            ax.plot(t, x[:, i], **style)
+        ax.axhspan(obstacle[i] - safety, obstacle[i] + safety, color="k", alpha=0.08)
+        ax.axhline(obstacle[i], color="k", lw=0.8, ls=":")
+        ax.set_ylabel(f"{'xyz'[i]} (m)")
+        ax.grid(alpha=0.3)
+    ax.set_xlabel("t (s)")
+    fig.suptitle("End-effector paths with and without the obstacle (shaded: the safety band per axis), cf. paper Figure 7")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def figure8(mean: np.ndarray, std: np.ndarray, runs: int, dpi: int) -> bytes:
+    """Cost mean +- std over runs against trial (paper Figure 8)."""
+    trial = np.arange(1, mean.shape[0] + 1)
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=dpi)
+    ax.fill_between(trial, mean - std, mean + std, color="tab:blue", alpha=0.25, label="± std over runs")
+    ax.plot(trial, mean, color="tab:blue", lw=1.2, label=f"mean over {runs} runs")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("cost (Procrustes distance + safety penalty)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title("CrKR learning curve, cf. paper Figure 8")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def joints_figure(
+    t: np.ndarray, runs: dict[str, tuple[np.ndarray, dict]], lower: np.ndarray, upper: np.ndarray, names: list[str], dpi: int
+) -> bytes:
+    """Each joint with its limits, for every rollout in ``runs`` (label -> (q (K, n), style))."""
+    n = lower.shape[0]
+    cols = 4
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(14, 3.2 * rows), dpi=dpi, sharex=True, squeeze=False)
+    for j, ax in enumerate(axes.flat):
+        if j >= n:
+            ax.axis("off")
+            continue
+        for label, (q, style) in runs.items():
+            ax.plot(t, q[:, j], label=label, **style)
+        for limit in (lower[j], upper[j]):
+            ax.axhline(limit, color="k", ls="--", lw=0.9)
+        ax.set_title(names[j], fontsize=9)
+        ax.set_ylabel("rad")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    handles.append(plt.Line2D([], [], color="k", ls="--", lw=0.9))
+    labels.append("joint limits")
+    fig.legend(handles, labels, loc="lower right", ncol=len(labels), fontsize=9)
+    fig.suptitle("Joint trajectories of the constrained DMP, with and without the obstacle")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return _png(fig)

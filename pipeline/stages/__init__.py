@@ -49,7 +49,7 @@ TOY = (
     ),
 )
 
-# The arm experiment (paper §4.2), as far as it is built: demonstrations, GMMs, fusion.
+# The arm experiment (paper §4.2), as far as it is built: up to the learned field.
 ARM = (
     DEMOS,
     Stage(
@@ -73,14 +73,34 @@ ARM = (
         writes="runs/<run>/fused.h5: GMR in both spaces, the null-space IK and the fused joint trajectory",
     ),
     Stage(
+        name="train-cdmp",
+        output="cdmp.h5",
+        sections=("robot", "obstacle", "train_cdmp"),
+        inputs=("fuse",),
+        stochastic=False,
+        module="train_cdmp_arm",
+        reads="fused.h5 and the robot, obstacle and train_cdmp sections",
+        writes="runs/<run>/cdmp.h5: the constrained DMP, a rollout without obstacle and one with the field",
+    ),
+    Stage(
+        name="learn-hyper",
+        output="crkr.h5",
+        sections=("robot", "obstacle", "train_cdmp", "learn_hyper"),
+        inputs=("train-cdmp",),
+        stochastic=True,
+        module="learn_hyper",
+        reads="cdmp.h5 and the robot, obstacle, train_cdmp and learn_hyper sections",
+        writes="runs/<run>/crkr.h5: every trial, the learning curves, the greedy policies' results",
+    ),
+    Stage(
         name="report",
         output="report.h5",
-        sections=("report",),
-        inputs=("demos", "fit", "fuse"),
+        sections=("report", "obstacle"),
+        inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper"),
         stochastic=False,
         module="report_arm",
-        reads="demos.h5, gmm.h5, fused.h5 and the report section",
-        writes="reports/<run>/fig5_gmm.png and fused_joints.png (listed in runs/<run>/report.h5)",
+        reads="demos.h5, gmm.h5, fused.h5, cdmp.h5, crkr.h5 and the report and obstacle sections",
+        writes="reports/<run>/fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, joints.png",
     ),
 )
 

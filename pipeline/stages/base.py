@@ -16,13 +16,14 @@ from pipeline.config import Config
 
 @dataclass
 class StageResult:
-    """A stage's output: datasets and attributes for its artifact, report files by name, and a
-    one-line summary of what it found, for the person who ran it."""
+    """A stage's output: datasets and attributes for its artifact, report files by name, and for
+    the person who ran it a one-line summary of what it found and any warnings."""
 
     datasets: dict[str, Data]
     attrs: dict = field(default_factory=dict)
     files: dict[str, bytes] = field(default_factory=dict)
     summary: str = ""
+    warnings: list[str] = field(default_factory=list)
 
 
 # run(config, inputs by stage name, the stage's random generator, reports folder) -> StageResult

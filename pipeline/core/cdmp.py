@@ -1,0 +1,113 @@
+"""Cartesian obstacle fields acting on a joint-space constrained DMP.
+
+The field is evaluated where the obstacle is, in Cartesian space at the end effector:
+x = FK(q), xd = J(q) qd. Its effect p_x is an end-effector acceleration-like term (see
+core.fields); it is mapped to the joints by the damped least-squares pseudo-inverse,
+p_q = J^T (J J^T + mu^2 I)^-1 p_x, the minimum-norm joint term whose Cartesian image J p_q is p_x
+(up to the damping mu, which bounds p_q near singularities). core.dmp.rollout then maps p_q into
+tanh space by the damped inverse of dq/dxi. The paper leaves this mapping open; this is the
+first-order one: J D xi'' ~= p_x.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from pipeline.core import dmp
+
+# fk_jacobian_batch(q (B, n)) -> (x (B, 3), J (B, 3, n))
+BatchKinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+# field(x (B, 3), xd (B, 3)) -> p_x (B, 3)
+Field = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def damped_pinv_apply(jac: np.ndarray, vector: np.ndarray, damping: float) -> np.ndarray:
+    """J^T (J J^T + damping^2 I)^-1 v for a batch: jac (B, m, n), v (B, m) -> (B, n)."""
+    jt = jac.transpose(0, 2, 1)
+    gram = jac @ jt + damping**2 * np.eye(jac.shape[1])
+    return (jt @ np.linalg.solve(gram, vector[..., None]))[..., 0]
+
+
+class CartesianCoupling:
+    """A coupling term p(t, q, qd) for core.dmp.rollout from a Cartesian field.
+
+    It keeps the end-effector positions and velocities it computed, one entry per integration
+    step, so that a rollout's Cartesian path costs no second pass of forward kinematics.
+
+    Parameters
+    ----------
+    kinematics : callable
+        Batched FK and Jacobian.
+    field : callable
+        The Cartesian field, batched.
+    damping : float
+        mu of the pseudo-inverse, m.
+    """
+
+    def __init__(self, kinematics: BatchKinematics, field: Field | None, damping: float):
+        self.kinematics = kinematics
+        self.field = field
+        self.damping = damping
+        self.x: list[np.ndarray] = []
+        self.xd: list[np.ndarray] = []
+
+    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        x, jac = self.kinematics(q)
+        xd = np.einsum("bij,bj->bi", jac, qd)
+        self.x.append(x)
+        self.xd.append(xd)
+        if self.field is None:
+            return np.zeros_like(q)
+        p_x = self.field(x, xd)
+        if not p_x.any():  # the field is idle (obstacle behind): skip the pseudo-inverse
+            return np.zeros_like(q)
+        return damped_pinv_apply(jac, p_x, self.damping)
+
+    def path(self, q_last: np.ndarray, qd_last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The recorded x, xd with the final sample added: each (B, n_steps + 1, 3)."""
+        x, jac = self.kinematics(q_last)
+        xs = self.x + [x]
+        xds = self.xd + [np.einsum("bij,bj->bi", jac, qd_last)]
+        return np.stack(xs, axis=1), np.stack(xds, axis=1)
+
+
+def avoidance_rollouts(
+    model,
+    bounds,
+    kinematics: BatchKinematics,
+    field: Field | None,
+    *,
+    batch: int,
+    dt: float,
+    n_steps: int,
+    damping: float,
+    pinv_damping: float,
+):
+    """Roll out a constrained DMP ``batch`` times under a Cartesian field.
+
+    Parameters
+    ----------
+    model : core.dmp.Dmp
+        Fitted in tanh space.
+    bounds : core.dmp.TanhBounds
+        The joint limits.
+    kinematics, field
+        See CartesianCoupling; ``field`` sees the whole batch, so rows may carry their own
+        obstacle and parameters.
+    batch, dt, n_steps, damping
+        As for core.dmp.rollout.
+    pinv_damping : float
+        mu of the Cartesian-to-joint map, m.
+
+    Returns
+    -------
+    rollout : core.dmp.Rollout
+    x, xd : ndarray, shape (batch, n_steps + 1, 3)
+        The end effector's path, m and m/s.
+    """
+    coupling = CartesianCoupling(kinematics, field, pinv_damping)
+    out = dmp.rollout(model, dt=dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=damping, batch=batch)
+    x, xd = coupling.path(out.q[:, -1], out.qd[:, -1])
+    return out, x, xd

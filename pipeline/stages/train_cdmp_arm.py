@@ -1,0 +1,118 @@
+"""Stage train-cdmp for the arm: the fused joint trajectory as a constrained DMP (Algorithm 2).
+
+1. The fused mean q is mapped into tanh space (22) with the URDF limits. Samples closer than
+   ``train_cdmp.limit_margin`` to a limit are pulled in to that margin first, with a warning.
+2. The DMP weights are fitted in xi-space.
+3. It is reproduced twice: without the obstacle, and with the configured field evaluated at the
+   end effector (core.cdmp documents the map from Cartesian space to xi-space).
+
+Artifact: dmp/* (see stages.cdmp_model); reference/x (K', 3), the fused Cartesian path FK(mu)
+at the rollout's instants; and for ``none`` and the field, rollouts/<name>/{t, q, qd, xi, xid, x,
+xd, coupling, min_distance, limit_margin}. ``coupling`` is the joint-space term J^+ p_x, rad.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.artifacts import Artifact, Data
+from pipeline.config import Config
+from pipeline.core import dmp as dmp_core
+from pipeline.core import fields
+from pipeline.core.cdmp import avoidance_rollouts
+from pipeline.errors import LamicError
+from pipeline.robots import make_robot
+from pipeline.stages import cdmp_model
+from pipeline.stages.base import StageResult
+
+
+def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
+    spec = config.train_cdmp
+    robot = make_robot(config)
+    n = robot.n_joints
+    fused = inputs["fuse"]
+    t = fused.array("t", (None,))
+    q = fused.array("fused/mean", (t.shape[0], 2 * n))[:, :n]
+    bounds = dmp_core.TanhBounds(robot.limits.lower, robot.limits.upper)
+
+    warnings = []
+    inner = np.clip(q, bounds.lower + spec.limit_margin, bounds.upper - spec.limit_margin)
+    pulled = np.any(inner != q, axis=0)
+    if np.any(pulled):
+        names = ", ".join(name for name, p in zip(robot.joint_names, pulled) if p)
+        worst = float(np.max(np.abs(inner - q)))
+        warnings.append(
+            f"train-cdmp: the fused trajectory comes within train_cdmp.limit_margin = {spec.limit_margin:g} rad "
+            f"of a limit in {names}; pulled inside by up to {worst:.3g} rad"
+        )
+    model = dmp_core.fit(
+        t, bounds.to_free(inner), n_basis=spec.n_basis, alpha=spec.alpha, kp=spec.kp, kv=spec.damping_gain, ridge=spec.ridge
+    )
+    n_steps = max(1, int(round(model.tau / spec.dt)))
+    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    (name, params), = spec.fields.items()
+    if name == "fajen":
+        field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta)
+    else:
+        field = lambda x, xd: fields.khatib(x, obstacle, params.eta, params.rho0)  # noqa: E731
+
+    datasets = cdmp_model.datasets(model, bounds)
+    summary = {}
+    for label, coupling_field in (("none", None), (name, field)):
+        try:
+            out, x, xd = avoidance_rollouts(
+                model,
+                bounds,
+                robot.fk_jacobian_batch,
+                coupling_field,
+                batch=1,
+                dt=spec.dt,
+                n_steps=n_steps,
+                damping=spec.damping,
+                pinv_damping=spec.pinv_damping,
+            )
+        except dmp_core.DivergenceError as err:
+            shown = ", ".join(f"{k}={v:g}" for k, v in params.model_dump().items())
+            raise LamicError(f"train-cdmp: the {label} rollout diverged at {err}; parameters: {shown}, kp={spec.kp:g}, dt={spec.dt:g}") from None
+        distance = np.linalg.norm(x[0] - obstacle, axis=1)
+        margin = np.minimum(out.q[0] - bounds.lower, bounds.upper - out.q[0]).min(axis=1)
+        group = f"rollouts/{label}"
+        datasets.update(
+            {
+                f"{group}/t": Data(out.t, "s"),
+                f"{group}/q": Data(out.q[0], "rad"),
+                f"{group}/qd": Data(out.qd[0], "rad/s"),
+                f"{group}/xi": Data(out.xi[0], "1"),
+                f"{group}/xid": Data(out.xid[0], "1/s"),
+                f"{group}/x": Data(x[0], "m"),
+                f"{group}/xd": Data(xd[0], "m/s"),
+                f"{group}/coupling": Data(out.coupling[0], "rad"),
+                f"{group}/min_distance": Data(np.float64(distance.min()), "m"),
+                f"{group}/limit_margin": Data(margin, "rad"),
+            }
+        )
+        summary[label] = (distance.min(), margin.min())
+    t_out = datasets["rollouts/none/t"].values
+    reference = np.stack([np.interp(t_out, t, c) for c in fused.array("fused/x", (t.shape[0], 3)).T], axis=1)
+    datasets["reference/x"] = Data(reference, "m")
+    q_reference = np.stack([np.interp(t_out, t, c) for c in inner.T], axis=1)
+    reproduction = float(np.max(np.abs(datasets["rollouts/none/q"].values - q_reference)))
+    return StageResult(
+        datasets=datasets,
+        attrs={
+            **cdmp_model.attrs(model),
+            "field": name,
+            "reproduction_max_error_rad": reproduction,
+            "min_distance_none": float(summary["none"][0]),
+            "min_distance_field": float(summary[name][0]),
+            "min_limit_margin": float(min(m for _, m in summary.values())),
+        },
+        warnings=warnings,
+        summary=(
+            f"without the obstacle the CDMP reproduces the fused joints within {reproduction:.2e} rad and passes "
+            f"{summary['none'][0]:.3f} m from it; with the {name} field it passes {summary[name][0]:.3f} m; "
+            f"smallest joint-limit margin {min(m for _, m in summary.values()):.4f} rad"
+        ),
+    )
