@@ -216,6 +216,8 @@ class ArmTrainCdmp(DmpSection):
     joints.
     """
 
+    n_basis: Annotated[int, Field(ge=2, le=500)] = 40
+    kp: Positive = 1600.0
     dt: Positive = 0.04
     damping: Positive = 1e-2
     limit_margin: Positive = 0.01
@@ -240,20 +242,22 @@ class LearnHyper(Section):
     ``exploration`` (in log units) times the CrKR sigma(s). The cost is the Procrustes distance of
     the Cartesian path to the fused one plus ``penalty`` * max(0, r - d_min) / r for a minimum
     obstacle distance d_min below the safety radius r. ``heldout`` greedy rollouts at obstacles
-    drawn from the same region test the final policies.
+    drawn from the same region test the final policies; every ``probe_every`` trials the greedy
+    policy is also scored at the paper's obstacle, for the learning curve.
     """
 
     runs: Annotated[int, Field(ge=1, le=100)] = 5
     initial: Annotated[int, Field(ge=1, le=10_000)] = 20
     trials: Annotated[int, Field(ge=1, le=100_000)] = 800
     ridge: Positive = 0.5
-    bandwidth: Positive = 0.05
+    bandwidth: Positive = 0.02
     region: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [0.05, 0.05, 0.05]
-    gamma_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [100.0, 5000.0]
+    gamma_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [300.0, 30000.0]
     beta_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [0.5, 10.0]
-    exploration: Positive = 0.5
-    penalty: NonNegative = 5.0
+    exploration: Positive = 0.3
+    penalty: NonNegative = 20.0
     heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
+    probe_every: Annotated[int, Field(ge=1)] = 20
 
     @model_validator(mode="after")
     def _ranges(self):

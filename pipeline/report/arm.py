@@ -152,7 +152,13 @@ def figure7(
     ax3.set_xlabel("x (m)")
     ax3.set_ylabel("y (m)")
     ax3.set_zlabel("z (m)")
-    ax3.set_box_aspect((1, 1, 1))
+    every = np.concatenate([x for x, _ in paths.values()])
+    middle = 0.5 * (every.min(axis=0) + every.max(axis=0))
+    half = 0.5 * np.max(every.max(axis=0) - every.min(axis=0))
+    ax3.set_xlim(middle[0] - half, middle[0] + half)
+    ax3.set_ylim(middle[1] - half, middle[1] + half)
+    ax3.set_zlim(middle[2] - half, middle[2] + half)
+    ax3.set_box_aspect((1, 1, 1))  # equal ranges and aspect: the safety sphere looks round
     ax3.legend(loc="upper left", fontsize=8)
     for i in range(3):
         ax = fig.add_subplot(3, 2, 2 * i + 2)
@@ -168,18 +174,35 @@ def figure7(
     return _png(fig)
 
 
-def figure8(mean: np.ndarray, std: np.ndarray, runs: int, dpi: int) -> bytes:
-    """Cost mean +- std over runs against trial (paper Figure 8)."""
-    trial = np.arange(1, mean.shape[0] + 1)
-    fig, ax = plt.subplots(figsize=(8, 4), dpi=dpi)
-    ax.fill_between(trial, mean - std, mean + std, color="tab:blue", alpha=0.25, label="± std over runs")
-    ax.plot(trial, mean, color="tab:blue", lw=1.2, label=f"mean over {runs} runs")
+def figure8(mean: np.ndarray, std: np.ndarray, probe_trial: np.ndarray, probe_cost: np.ndarray, dpi: int) -> bytes:
+    """Learning curves (paper Figure 8): the greedy policy's cost at the paper's obstacle, and the
+    exploring trials' cost (moving average over 25 trials, each at its own random obstacle).
+
+    Parameters
+    ----------
+    mean, std : ndarray, shape (trials,)
+        Trial cost over runs.
+    probe_trial : ndarray, shape (P,)
+    probe_cost : ndarray, shape (R, P)
+    """
+    window = min(25, mean.shape[0])
+    kernel = np.ones(window) / window
+    smooth_mean = np.convolve(mean, kernel, mode="valid")
+    smooth_std = np.convolve(std, kernel, mode="valid")
+    trials = np.arange(window, mean.shape[0] + 1)
+    fig, ax = plt.subplots(figsize=(8, 4.2), dpi=dpi)
+    ax.fill_between(trials, smooth_mean - smooth_std, smooth_mean + smooth_std, color="0.6", alpha=0.25)
+    ax.plot(trials, smooth_mean, color="0.4", lw=1.0, label=f"exploring trials (moving mean of {window}) ± std")
+    p_mean, p_std = probe_cost.mean(axis=0), probe_cost.std(axis=0)
+    ax.fill_between(probe_trial, p_mean - p_std, p_mean + p_std, color="tab:blue", alpha=0.25)
+    ax.plot(probe_trial, p_mean, color="tab:blue", lw=1.8, marker="o", ms=3,
+            label=f"greedy policy at the paper's obstacle, mean ± std of {probe_cost.shape[0]} runs")
     ax.set_xlabel("trial")
     ax.set_ylabel("cost (Procrustes distance + safety penalty)")
-    ax.set_yscale("log")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend()
-    ax.set_title("CrKR learning curve, cf. paper Figure 8")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("CrKR learning curves, cf. paper Figure 8")
     fig.tight_layout()
     return _png(fig)
 

@@ -18,7 +18,9 @@ Finally each run's greedy policy (the mean action) is rolled out at the paper's 
 ``heldout`` obstacles drawn from the region, which tests that the policy depends on position.
 
 Artifact: trials/{state (R, N, 3) m, action (R, N, 2), gamma, beta (R, N), cost, min_distance
-(R, N), initial (N,) 1 for the initial samples}; curves/{mean, std} (trials,) over runs;
+(R, N), initial (N,) 1 for the initial samples}; curves/{mean, std} (trials,) of the trial costs
+over runs, and curves/{greedy_trial (P,), greedy_cost (R, P)}: the greedy policy's cost at the
+paper's obstacle every ``probe_every`` trials;
 greedy/{action, gamma, beta, cost, min_distance, x (R, K, 3)} at the paper's obstacle per run;
 heldout/{state (H, 3), min_distance (R, H), cost (R, H)}. The final policy is the CrKR over a
 run's trials/* with the attributes ridge, bandwidth and prior_mean.
@@ -127,8 +129,16 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         for i in range(n_init):
             policy.add(states[r, i], actions[r, i], costs[r, i])
 
+    def greedy_at_centre() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        actions_now = np.stack([p.predict(centre[None])[0][0] for p in policies])
+        return (actions_now, *evaluate.paths(np.tile(centre, (runs, 1)), actions_now))
+
+    probes, probe_costs = [], []
     # 2. trials: each run asks its own policy, all runs roll out together
     for i in progress.track(range(n_init, total), n_trials, "learn-hyper trials"):
+        if (i - n_init) % learn.probe_every == 0:
+            probes.append(i - n_init)
+            probe_costs.append(greedy_at_centre()[1])
         states[:, i] = draw_states(1)[:, 0]
         for r, policy in enumerate(policies):
             mean, variance = policy.predict(states[r, i][None])
@@ -139,8 +149,10 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             policy.add(states[r, i], actions[r, i], costs[r, i])
 
     # 3. greedy policies at the paper's obstacle and at held-out obstacles
-    greedy = np.stack([p.predict(centre[None])[0][0] for p in policies])
-    greedy_cost, greedy_distance, greedy_x = evaluate.paths(np.tile(centre, (runs, 1)), greedy)
+    greedy, greedy_cost, greedy_distance, greedy_x = greedy_at_centre()
+    probes.append(n_trials)
+    probe_costs.append(greedy_cost)
+    probe_costs = np.stack(probe_costs, axis=1)  # (R, n_probes)
     heldout = centre + streams[runs].uniform(-region, region, size=(learn.heldout, 3))
     heldout_actions = np.stack([p.predict(heldout)[0] for p in policies])  # (R, H, 2)
     hc, hd = evaluate(np.tile(heldout, (runs, 1)), heldout_actions.reshape(-1, 2))
@@ -161,6 +173,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             "trials/initial": Data(initial_flag, "1"),
             "curves/mean": Data(curve.mean(axis=0), "1"),
             "curves/std": Data(curve.std(axis=0), "1"),
+            "curves/greedy_trial": Data(np.asarray(probes, dtype=float), "1"),
+            "curves/greedy_cost": Data(probe_costs, "1"),
             "greedy/action": Data(greedy, "log s | log 1/rad"),
             "greedy/gamma": Data(gamma, "s"),
             "greedy/beta": Data(beta, "1/rad"),

@@ -59,7 +59,13 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "fig5_gmm.png": arm.figure5(t, x, q, (cart.means, cart.covariances), (joint.means, joint.covariances), names, dpi),
         "fused_joints.png": arm.fused_joints(t, q, mean[:, :n], std, robot.limits.lower, robot.limits.upper, names, dpi),
         "fig7_cartesian.png": arm.figure7(t_roll, cartesian, obstacle, config.obstacle.safety_radius, dpi),
-        "fig8_learning.png": arm.figure8(curve_mean, curve_std, greedy_x.shape[0], dpi),
+        "fig8_learning.png": arm.figure8(
+            curve_mean,
+            curve_std,
+            crkr.array("curves/greedy_trial", (None,)),
+            crkr.array("curves/greedy_cost", (greedy_x.shape[0], None)),
+            dpi,
+        ),
         "joints.png": arm.joints_figure(t_roll, joints, robot.limits.lower, robot.limits.upper, names, dpi),
     }
     summary = {
