@@ -1,13 +1,26 @@
 # lamic: `make reproduce` runs every shipped config, `make test` runs the test suite.
 # Only python3 and make are needed beforehand; both targets create .venv themselves.
+#
+# Every stage is a file target runs/<run>/<artifact>.h5 that depends on its config and on the
+# stage before it. Its recipe is `lamic run --until <stage>`: lamic compares content, not times,
+# so it reruns exactly the stale stages up to this one (an edited config reruns only what the
+# edit affects) and skips the rest; the target is then touched. A second `make reproduce` does
+# nothing.
 
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-CONFIGS := configs/toy.yaml configs/icub_transport.yaml
+LAMIC  := $(BIN)/lamic
 
-.PHONY: install test reproduce clean
+# config name -> its stages, in order, as stage:artifact
+TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics report:report
+ARM_STAGES := demos:demos fit:gmm fuse:fused train-cdmp:cdmp learn-hyper:crkr control:control evaluate:metrics report:report
+RUNS := toy icub_transport
+STAGES_toy := $(TOY_STAGES)
+STAGES_icub_transport := $(ARM_STAGES)
+
+.PHONY: install test reproduce compare baseline clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -19,11 +32,34 @@ install: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
-reproduce: $(STAMP)
-	@for config in $(CONFIGS); do \
-		$(BIN)/lamic run --config $$config || exit $$?; \
+# $(call stage_rules,run): one rule per stage, each depending on the previous stage's artifact
+define stage_rules
+$(eval _prev :=)
+$(foreach item,$(STAGES_$(1)),$(eval $(call stage_rule,$(1),$(word 1,$(subst :, ,$(item))),runs/$(1)/$(word 2,$(subst :, ,$(item))).h5,$(_prev)))$(eval _prev := runs/$(1)/$(word 2,$(subst :, ,$(item))).h5))
+endef
+
+define stage_rule
+$(3): configs/$(1).yaml $(4) | $(STAMP)
+	$(LAMIC) run --config configs/$(1).yaml --until $(2) --quiet
+	@touch $(3)
+endef
+
+$(foreach run,$(RUNS),$(eval $(call stage_rules,$(run))))
+
+reproduce: $(foreach run,$(RUNS),runs/$(run)/report.h5)
+	@echo "reports written: $(foreach run,$(RUNS),reports/$(run)/report.html)"
+
+# CI's check: every run's metrics against the committed baselines
+compare: reproduce
+	@for run in $(RUNS); do \
+		echo "== $$run"; $(LAMIC) compare reports/$$run/metrics.json reports/baseline/$$run.json || exit $$?; \
 	done
-	@echo "reports written under reports/: $(foreach c,$(CONFIGS),reports/$(basename $(notdir $(c)))/)"
+
+# Refresh the baselines from the current reports (then review and commit them)
+baseline: reproduce
+	@for run in $(RUNS); do \
+		$(BIN)/python -m pipeline.baseline reports/$$run/metrics.json reports/baseline/$$run.json || exit $$?; \
+	done
 
 clean:
-	rm -rf runs/*/ $(filter-out reports/baseline/,$(wildcard reports/*/))
+	rm -rf $(foreach run,$(RUNS),runs/$(run) reports/$(run))

@@ -15,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline import __version__, runner
+from pipeline import __version__, compare, runner
 from pipeline.config import Config, load_config
 from pipeline.errors import LamicError
 from pipeline.stages import PIPELINES, Stage
@@ -138,15 +138,42 @@ for _name in dict.fromkeys(stage.name for stages in PIPELINES.values() for stage
 
 @app.command("run")
 @_guarded
-def run_command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
+def run_command(
+    config: ConfigOption,
+    set_: SetOption = None,
+    force: ForceOption = False,
+    quiet: QuietOption = False,
+    until: Annotated[str | None, typer.Option("--until", help="Stop after this stage.")] = None,
+):
     """Run the config's stages in order, skipping those that are fresh. Reads the config; writes
     every stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
     cfg, paths = _setup(config, set_)
+    stages = runner.pipeline_for(cfg)
+    if until is not None and until not in stages:
+        raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
     with runner.locked(paths):
-        for stage in runner.pipeline_for(cfg).values():
+        for stage in stages.values():
             _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
+            if stage.name == until:
+                break
     if not quiet:
         typer.echo(f"reports in {paths.reports}/")
+
+
+@app.command("compare")
+@_guarded
+def compare_command(
+    new: Annotated[Path, typer.Argument(help="Metrics to check: a run's metrics.json.")],
+    baseline: Annotated[Path, typer.Argument(help="Baseline: {metrics: ..., tolerances: ...}, e.g. reports/baseline/toy.json.")],
+):
+    """Compare metrics with a baseline within tolerances; print metric, baseline, new, delta and
+    verdict. Exits 1 on a regression, 2 on unreadable input. Reads both files; writes nothing."""
+    rows = compare.compare(new, baseline)
+    typer.echo(compare.format_rows(rows))
+    failed = [r.metric for r in rows if r.failed]
+    if failed:
+        typer.echo(f"lamic: {len(failed)} metric(s) out of tolerance: {', '.join(failed)}", err=True)
+        raise typer.Exit(1)
 
 
 @app.command("status")

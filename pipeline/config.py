@@ -436,8 +436,32 @@ class Fuse(Section):
     regularisation: Positive = 1e-8
 
 
+class Control(Section):
+    """Receding-horizon batch LQT (26)-(31) on the joint double integrator (27).
+
+    ``track``: ``learned`` follows the CDMP avoidance trajectory of the learned field (the greedy
+    policy of the median learn-hyper run), ``configured`` the one train-cdmp made with the
+    configured field. The precision is the inverse of the fused covariance plus
+    ``regularisation`` * I. The disturbance experiment pushes the arm at each of ``push_times``
+    (s) in turn, with a joint-velocity impulse of ``push_speed`` rad/s on every joint, and measures
+    the largest joint deviation within ``push_window`` s.
+    """
+
+    horizon: Annotated[int, Field(ge=1, le=200)] = 10
+    control_weight: Positive = 1e-2
+    regularisation: Positive = 1e-6
+    track: Literal["learned", "configured"] = "learned"
+    push_times: Annotated[list[NonNegative], Field(min_length=2)] = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    push_speed: Positive = 0.2
+    push_window: Positive = 0.6
+
+
+class ArmEvaluate(Section):
+    """The arm's metrics compare the executed path with the demonstrated (fused) one, time-indexed."""
+
+
 class ArmConfig(Experiment):
-    """The arm experiment (paper §4.2): demonstrations, GMMs, fusion, CDMP and CrKR."""
+    """The arm experiment (paper §4.2): demonstrations, GMMs, fusion, CDMP, CrKR and control."""
 
     kind: ClassVar[str] = "arm"
 
@@ -449,6 +473,8 @@ class ArmConfig(Experiment):
     fuse: Fuse = Fuse()
     train_cdmp: ArmTrainCdmp
     learn_hyper: LearnHyper = LearnHyper()
+    control: Control = Control()
+    evaluate: ArmEvaluate = ArmEvaluate()
     report: ReportSection = ReportSection()
 
     @model_validator(mode="after")

@@ -58,10 +58,18 @@ def read(run_root, name):
 def test_the_icub_pipeline_runs_and_every_stage_is_fresh_after(icub_run, monkeypatch):
     monkeypatch.chdir(icub_run)
     status = lamic("status", "--config", ICUB, *SMALL).stdout.split("\n")
-    stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "report")
+    stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate", "report")
     assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in stages]
-    for name in ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "joints.png"):
-        assert (icub_run / "reports" / "icub_transport" / name).read_bytes()[:4] == b"\x89PNG"
+    reports = icub_run / "reports" / "icub_transport"
+    for name in ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "joints.png", "gains.png"):
+        assert (reports / name).read_bytes()[:4] == b"\x89PNG"
+    metrics = json.loads((reports / "metrics.json").read_text())
+    required = {"procrustes", "rmse", "min_obstacle_distance", "joint_limit_violations", "min_joint_limit_margin",
+                "tracking_rmse", "goal_error", "learned_gamma", "learned_beta", "final_cost_mean", "final_cost_std"}
+    assert required <= set(metrics) and metrics["joint_limit_violations"] == 0
+    html = (reports / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 6 and "The paper&#x27;s claims" in html
+    assert "No joint violates its limits" in (reports / "report.md").read_text()
 
 
 def test_synthetic_demonstrations_stay_strictly_inside_the_urdf_limits(icub_run, icub):
@@ -121,6 +129,7 @@ def test_another_arm_works_with_no_code_change(tmp_path, monkeypatch):
         "fit": {"components": 3},
         "train_cdmp": {"fields": {"fajen": {"gamma": 1000.0, "beta": 3.0}}},
         "learn_hyper": {"runs": 1, "initial": 3, "trials": 3, "heldout": 2},
+        "control": {"push_times": [0.5, 1.0, 1.5]},
     }
     (tmp_path / "arm4.yaml").write_text(yaml.safe_dump(config))
     monkeypatch.chdir(tmp_path)

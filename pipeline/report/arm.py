@@ -235,3 +235,48 @@ def joints_figure(
     fig.suptitle("Joint trajectories of the constrained DMP, with and without the obstacle")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     return _png(fig)
+
+
+def gains_figure(
+    t: np.ndarray,
+    stiffness: np.ndarray,
+    variance: np.ndarray,
+    push_variance: np.ndarray,
+    push_deviation: np.ndarray,
+    names: list[str],
+    dpi: int,
+) -> bytes:
+    """Impedance over time beside the demonstrations' variance, and the push experiment.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+    stiffness : ndarray, shape (T, n)
+        1/s^2.
+    variance : ndarray, shape (T,)
+        Trace of the fused position covariance, rad^2.
+    push_variance, push_deviation : ndarray, shape (P,)
+    """
+    fig, (ax, ax_push) = plt.subplots(1, 2, figsize=(13, 4.2), dpi=dpi, gridspec_kw={"width_ratios": [2, 1]})
+    for j in range(stiffness.shape[1]):
+        ax.plot(t, stiffness[:, j], lw=1.2, label=names[j])
+    ax.set_yscale("log")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("stiffness -K_q (1/s²)")
+    ax.grid(alpha=0.3, which="both")
+    twin = ax.twinx()
+    twin.plot(t, variance, color="k", ls="--", lw=1.2, label="demonstration variance")
+    twin.set_yscale("log")
+    twin.set_ylabel("trace of position covariance (rad²)")
+    lines = ax.get_legend_handles_labels()
+    extra = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + extra[0], lines[1] + extra[1], fontsize=7, ncol=2, loc="lower left")
+    ax.set_title("Minimal intervention: stiffness per joint over time")
+    ax_push.scatter(push_variance, push_deviation, color="tab:red")
+    ax_push.set_xscale("log")
+    ax_push.set_xlabel("demonstration variance at the push (rad²)")
+    ax_push.set_ylabel("largest deviation after the push (rad)")
+    ax_push.grid(alpha=0.3, which="both")
+    ax_push.set_title("Push experiment")
+    fig.tight_layout()
+    return _png(fig)

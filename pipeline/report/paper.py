@@ -5,3 +5,6 @@ TABLE1 = {
     "rmse": {"khatib": 0.37, "fajen": 0.41},
     "procrustes": {"khatib": 3.06, "fajen": 0.92},
 }
+
+# The arm experiment (§4.2): the learned field for the paper's obstacle, and no joint-limit violation.
+ARM = {"learned_gamma": 1260.0, "learned_beta": 3.2, "joint_limit_violations": 0.0}

@@ -43,6 +43,31 @@ def _claim(metric: str, better: str, worse: str, table: pd.DataFrame) -> str:
     )
 
 
+def claims(table: pd.DataFrame, metrics: dict[str, float], safety: float) -> list[str]:
+    """A sentence on each of the paper's two claims, and on how close each field came."""
+    lines = [
+        f"Claim (a), the Procrustes distance prefers Fajen, {_claim('procrustes', 'fajen', 'khatib', table)}",
+        f"Claim (b), RMSE prefers Khatib (the paper's case that RMSE misjudges), {_claim('rmse', 'khatib', 'fajen', table)}",
+    ]
+    for field in FIELDS:
+        key = f"min_obstacle_distance_{field}"
+        if key in metrics:
+            kept = "keeps" if metrics[key] >= safety else "does not keep"
+            lines.append(
+                f"{field.capitalize()} passes {metrics[key]:.3g} m from the obstacle and {kept} the safety radius of {safety:g} m."
+            )
+    return lines
+
+
+def samples_note(n_samples: int) -> str:
+    return (
+        f"Both metrics compare {n_samples} time-indexed samples of each path with the demonstration. "
+        "The Procrustes distance (20) is a root *sum* of squares over the normalised samples, so its "
+        "size grows with the number of samples; the paper does not give its count, and only the "
+        "ordering of the two fields is comparable with the paper's values."
+    )
+
+
 def table1_markdown(table: pd.DataFrame, metrics: dict[str, float], n_samples: int, safety: float) -> str:
     """Table 1 as Markdown, with a sentence on each of the paper's two claims."""
     lines = [
@@ -54,25 +79,7 @@ def table1_markdown(table: pd.DataFrame, metrics: dict[str, float], n_samples: i
     for _, row in table.iterrows():
         cells = ["n/a" if np.isnan(row[f]) else f"{row[f]:.4g}" for f in FIELDS]
         lines.append(f"| {row['metric']} | {' | '.join(cells)} | {row['paper_khatib']:g} | {row['paper_fajen']:g} |")
-    lines += [
-        "",
-        f"- Claim (a), the Procrustes distance prefers Fajen, {_claim('procrustes', 'fajen', 'khatib', table)}",
-        f"- Claim (b), RMSE prefers Khatib (the paper's case that RMSE misjudges), "
-        f"{_claim('rmse', 'khatib', 'fajen', table)}",
-        "",
-        f"Both metrics compare {n_samples} time-indexed samples of each path with the demonstration. "
-        "The Procrustes distance (20) is a root *sum* of squares over the normalised samples, so its "
-        "size grows with the number of samples; the paper does not give its count, and only the "
-        "ordering of the two fields is comparable with the paper's values.",
-    ]
-    for field in FIELDS:
-        key = f"min_obstacle_distance_{field}"
-        if key in metrics:
-            kept = "keeps" if metrics[key] >= safety else "does not keep"
-            lines.append(
-                f"- {field.capitalize()} passes {metrics[key]:.3g} m from the obstacle and {kept} "
-                f"the safety radius of {safety:g} m."
-            )
+    lines += ["", *(f"- {line}" for line in claims(table, metrics, safety)), "", samples_note(n_samples)]
     return "\n".join(lines) + "\n"
 
 

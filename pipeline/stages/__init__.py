@@ -45,11 +45,11 @@ TOY = (
         stochastic=False,
         module="report",
         reads="demos.h5, cdmp.h5, metrics.h5 and the report section",
-        writes="reports/<run>/table1.csv, table1.md, fig4_toy.png (listed in runs/<run>/report.h5)",
+        writes="reports/<run>/report.md, report.html, table1.csv, table1.md, fig4_toy.png",
     ),
 )
 
-# The arm experiment (paper §4.2), as far as it is built: up to the learned field.
+# The arm experiment (paper §4.2).
 ARM = (
     DEMOS,
     Stage(
@@ -93,14 +93,35 @@ ARM = (
         writes="runs/<run>/crkr.h5: every trial, the learning curves, the greedy policies' results",
     ),
     Stage(
+        name="control",
+        output="control.h5",
+        sections=("robot", "control"),
+        inputs=("fuse", "train-cdmp", "learn-hyper"),
+        stochastic=False,
+        module="control",
+        reads="fused.h5, cdmp.h5, crkr.h5 and the robot and control sections",
+        writes="runs/<run>/control.h5: states, commands, time-varying stiffness and damping, the push experiment",
+    ),
+    Stage(
+        name="evaluate",
+        output="metrics.h5",
+        sections=("robot", "obstacle", "evaluate"),
+        inputs=("train-cdmp", "learn-hyper", "control"),
+        stochastic=False,
+        module="evaluate_arm",
+        reads="cdmp.h5, crkr.h5, control.h5 and the robot, obstacle and evaluate sections",
+        writes="runs/<run>/metrics.h5 and reports/<run>/metrics.json",
+    ),
+    Stage(
         name="report",
         output="report.h5",
         sections=("report", "obstacle"),
-        inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper"),
+        inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate"),
         stochastic=False,
         module="report_arm",
-        reads="demos.h5, gmm.h5, fused.h5, cdmp.h5, crkr.h5 and the report and obstacle sections",
-        writes="reports/<run>/fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, joints.png",
+        reads="every artifact and the report and obstacle sections",
+        writes="reports/<run>/report.md, report.html, fig5_gmm.png, fused_joints.png, fig7_cartesian.png, "
+        "fig8_learning.png, joints.png, gains.png",
     ),
 )
 

@@ -21,7 +21,8 @@ Artifact: trials/{state (R, N, 3) m, action (R, N, 2), gamma, beta (R, N), cost,
 (R, N), initial (N,) 1 for the initial samples}; curves/{mean, std} (trials,) of the trial costs
 over runs, and curves/{greedy_trial (P,), greedy_cost (R, P)}: the greedy policy's cost at the
 paper's obstacle every ``probe_every`` trials;
-greedy/{action, gamma, beta, cost, min_distance, x (R, K, 3)} at the paper's obstacle per run;
+greedy/{action, gamma, beta, cost, min_distance, x (R, K, 3), q, qd (R, K, n)} at the paper's
+obstacle per run;
 heldout/{state (H, 3), min_distance (R, H), cost (R, H)}. The final policy is the CrKR over a
 run's trials/* with the attributes ridge, bandwidth and prior_mean.
 """
@@ -64,8 +65,9 @@ class Evaluator:
         cost, distance, _ = self.paths(obstacles, actions)
         return cost, distance
 
-    def paths(self, obstacles: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Costs (B,), minimum obstacle distances (B,) m and end-effector paths (B, K, 3) m.
+    def paths(self, obstacles: np.ndarray, actions: np.ndarray):
+        """Costs (B,), minimum obstacle distances (B,) m, and the rollouts: core.dmp.Rollout and
+        the end-effector paths x (B, K, 3) m.
 
         Parameters
         ----------
@@ -75,7 +77,7 @@ class Evaluator:
         """
         gamma, beta = np.exp(actions[:, 0]), np.exp(actions[:, 1])
         try:
-            _, x, _ = avoidance_rollouts(
+            out, x, _ = avoidance_rollouts(
                 self.model,
                 self.bounds,
                 self.robot.fk_jacobian_batch,
@@ -93,7 +95,7 @@ class Evaluator:
             ) from None
         d_min = np.min(np.linalg.norm(x - obstacles[:, None, :], axis=2), axis=1)
         shortfall = np.maximum(0.0, self.safety - d_min) / self.safety
-        return procrustes_distance_batch(x, self.reference) + self.penalty * shortfall, d_min, x
+        return procrustes_distance_batch(x, self.reference) + self.penalty * shortfall, d_min, (out, x)
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -149,7 +151,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             policy.add(states[r, i], actions[r, i], costs[r, i])
 
     # 3. greedy policies at the paper's obstacle and at held-out obstacles
-    greedy, greedy_cost, greedy_distance, greedy_x = greedy_at_centre()
+    greedy, greedy_cost, greedy_distance, (greedy_rollout, greedy_x) = greedy_at_centre()
     probes.append(n_trials)
     probe_costs.append(greedy_cost)
     probe_costs = np.stack(probe_costs, axis=1)  # (R, n_probes)
@@ -181,6 +183,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             "greedy/cost": Data(greedy_cost, "1"),
             "greedy/min_distance": Data(greedy_distance, "m"),
             "greedy/x": Data(greedy_x, "m"),
+            "greedy/q": Data(greedy_rollout.q, "rad"),
+            "greedy/qd": Data(greedy_rollout.qd, "rad/s"),
             "heldout/state": Data(heldout, "m"),
             "heldout/cost": Data(heldout_cost, "1"),
             "heldout/min_distance": Data(heldout_distance, "m"),

@@ -1,4 +1,5 @@
-"""Stage report: the toy's Table 1 (CSV and Markdown) and Figure 4 in reports/<run>/.
+"""Stage report for the toy: Table 1 (CSV and Markdown), Figure 4 and report.md / report.html with
+the paper's two claims judged, in reports/<run>/.
 
 runs/<run>/report.h5 records the table and the sha256 of every file written, so a report file
 edited or deleted afterwards makes the stage stale.
@@ -12,7 +13,7 @@ import numpy as np
 
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
-from pipeline.report import toy
+from pipeline.report import document, toy
 from pipeline.stages.base import StageResult
 
 
@@ -36,10 +37,29 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         steps = cdmp.array(f"rollouts/{name}/t", (None,)).shape[0]
         paths[name] = cdmp.array(f"rollouts/{name}/x", (steps, dim))
     obstacle = np.asarray(config.obstacle.position, dtype=float)
+    table_md = toy.table1_markdown(table, metrics, n_samples, safety)
+    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacle[:2], safety, config.report.dpi)
+    rows = [
+        [row["metric"], *("n/a" if np.isnan(row[c]) else f"{row[c]:.4g}" for c in ("khatib", "fajen")), f"{row['paper_khatib']:g}", f"{row['paper_fajen']:g}"]
+        for _, row in table.iterrows()
+    ]
+    blocks = [
+        ("h", f"lamic report: {config.run.name}", 1),
+        ("p", f"Toy example (Duan et al. 2020, §4.1) from {config.source}."),
+        ("h", "Table 1"),
+        ("table", ["metric", "Khatib", "Fajen", "paper Khatib", "paper Fajen"], rows),
+        ("h", "The paper's claims"),
+        ("list", toy.claims(table, metrics, safety)),
+        ("p", toy.samples_note(n_samples)),
+        ("h", "Figure 4"),
+        ("figure", "fig4_toy.png", "Figure 4: the demonstration, both avoidance paths and the obstacle.", figure),
+    ]
     files = {
         "table1.csv": table.to_csv(index=False, float_format="%.6g").encode(),
-        "table1.md": toy.table1_markdown(table, metrics, n_samples, safety).encode(),
-        "fig4_toy.png": toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacle[:2], safety, config.report.dpi),
+        "table1.md": table_md.encode(),
+        "fig4_toy.png": figure,
+        "report.md": document.markdown(blocks).encode(),
+        "report.html": document.html_page(f"lamic report: {config.run.name}", blocks).encode(),
     }
     units = {"rmse": "m", "procrustes": "1"}
     datasets = {
