@@ -20,7 +20,7 @@ RUNS := toy icub_transport
 STAGES_toy := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce compare baseline clean
+.PHONY: install test reproduce compare baseline bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -63,3 +63,7 @@ baseline: reproduce
 
 clean:
 	rm -rf $(foreach run,$(RUNS),runs/$(run) reports/$(run))
+
+# Benchmarks (never part of the tests): prints the table BENCHMARKS.md quotes
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench.py

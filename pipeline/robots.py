@@ -205,9 +205,9 @@ class UrdfArm(Robot):
     def fk_jacobian_batch(self, q):
         x = np.empty((q.shape[0], 3))
         jac = np.empty((q.shape[0], 3, self.n_joints))
-        for b, row in enumerate(q):
-            x[b], jac[b] = self._model_frame(row)
-        return x @ self._rotation.T + self._offset, np.einsum("ij,bjk->bik", self._rotation, jac)
+        for b in range(q.shape[0]):
+            x[b], jac[b] = self._model_frame(q[b])
+        return x @ self._rotation.T + self._offset, self._rotation @ jac
 
 
 def icub_model_file(name: str, source: str) -> Path:

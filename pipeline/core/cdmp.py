@@ -55,7 +55,7 @@ class CartesianCoupling:
 
     def __call__(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         x, jac = self.kinematics(q)
-        xd = np.einsum("bij,bj->bi", jac, qd)
+        xd = (jac @ qd[..., None])[..., 0]
         self.x.append(x)
         self.xd.append(xd)
         if self.field is None:

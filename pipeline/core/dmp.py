@@ -68,19 +68,26 @@ class TanhBounds:
             raise ValueError(f"bounds must be two vectors of one length, got {lower.shape} and {upper.shape}")
         if not np.all(np.isfinite(lower) & np.isfinite(upper)) or np.any(upper <= lower):
             raise ValueError(f"bounds need finite lower < upper, got lower={lower}, upper={upper}")
+        centre = 0.5 * (upper + lower)
+        half = 0.5 * (upper - lower)
+        # Shrink q_e by ulps until centre +- q_e stays inside the box after rounding; then, since
+        # |tanh| <= 1 and rounding is monotone, q_e tanh(xi) + q_o can never leave it.
+        while np.any((centre + half > upper) | (centre - half < lower)):
+            half = np.where((centre + half > upper) | (centre - half < lower), np.nextafter(half, 0.0), half)
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
-        object.__setattr__(self, "half_range", 0.5 * (upper - lower))
-        object.__setattr__(self, "centre", 0.5 * (upper + lower))
+        object.__setattr__(self, "half_range", half)
+        object.__setattr__(self, "centre", centre)
 
     def to_bounded(self, xi: np.ndarray) -> np.ndarray:
-        """q = q_e tanh(xi) + q_o, eq. (21); shape preserved.
+        """q = q_e tanh(xi) + q_o, eq. (21); shape preserved. Stays in the closed box even where
+        tanh saturates to +-1 in floating point (|xi| > ~19), see __post_init__."""
+        return self.half_range * np.tanh(xi) + self.centre
 
-        tanh saturates to +-1 in floating point for |xi| > ~19; the final clip only removes the
-        one-ulp rounding of q_e * 1 + q_o, so q stays in the closed box.
-        """
-        q = self.half_range * np.tanh(xi) + self.centre
-        return np.clip(q, self.lower, self.upper)
+    def bounded_and_derivative(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``to_bounded`` and ``derivative`` from one tanh, for the integration loop."""
+        th = np.tanh(xi)
+        return self.half_range * th + self.centre, self.half_range * (1.0 - th * th)
 
     def to_free(self, q: np.ndarray) -> np.ndarray:
         """xi = arctanh((q - q_o) / q_e), eq. (22). q must lie strictly inside the bounds."""
@@ -326,8 +333,8 @@ def rollout(
         if bounds is None:
             q_k, qd_k = x, v
         else:
-            slope = bounds.derivative(x)
-            q_k, qd_k = bounds.to_bounded(x), slope * v
+            q_k, slope = bounds.bounded_and_derivative(x)
+            qd_k = slope * v
         xi[:, k], xid[:, k], q[:, k], qd[:, k] = x, v, q_k, qd_k
         _check(k, t[k], x, v, box, q_k)
         if k == n_steps:

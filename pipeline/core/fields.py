@@ -58,18 +58,17 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     o = np.asarray(obstacle, dtype=float)
     _check_dims(x, xd, o)
     a = o - x
-    along = np.einsum("...i,...i->...", a, xd)
+    along = (a * xd).sum(axis=-1)
     if not (along > 0).any():  # every obstacle behind its motion: nothing to steer
         return np.zeros(np.broadcast_shapes(x.shape, o.shape))
-    dist2 = np.einsum("...i,...i->...", a, a)
-    speed2 = np.einsum("...i,...i->...", xd, xd)
-    scale2 = dist2 * speed2
-    across = np.sqrt(np.maximum(scale2 - along * along, 0.0))
-    active = (along > 0) & (across * across > _PARALLEL**2 * scale2)
+    speed2 = (xd * xd).sum(axis=-1)
+    scale2 = (a * a).sum(axis=-1) * speed2
+    across2 = scale2 - along * along
+    active = (along > 0) & (across2 > _PARALLEL**2 * scale2)
+    across = np.sqrt(np.where(active, across2, 1.0))
     phi = np.arctan2(across, along)
-    turned = xd * along[..., None] - a * speed2[..., None]
-    gain = np.where(active, gamma * phi * np.exp(-beta * phi) / np.where(active, across, 1.0), 0.0)
-    return gain[..., None] * turned
+    gain = np.where(active, gamma * phi * np.exp(-beta * phi) / across, 0.0)
+    return gain[..., None] * (xd * along[..., None] - a * speed2[..., None])
 
 
 def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.ndarray:

@@ -79,10 +79,14 @@ def lqt_gains(
     window = np.minimum(np.arange(steps)[:, None] + np.arange(horizon + 1)[None, :], steps - 1)  # (T, m+1)
     q_blocks = precision[window]  # (T, m+1, d, d)
     su_blocks = su.reshape(horizon + 1, d, horizon * n)
-    # S_u^T Qbar S_u + Rbar, block-diagonal Qbar summed block by block, for all t at once
-    hessian = np.einsum("iak,tiab,ibl->tkl", su_blocks, q_blocks, su_blocks) + np.kron(np.eye(horizon), control_weight)
-    # S_u^T Qbar, shape (T, m n, (m+1) d)
-    weighted = np.einsum("iak,tiab->tkib", su_blocks, q_blocks).reshape(steps, horizon * n, (horizon + 1) * d)
+    # S_u^T Qbar (T, m n, (m+1) d) and S_u^T Qbar S_u + Rbar, block by block of the
+    # block-diagonal Qbar, each block a batched matrix product over all t at once
+    weighted = np.empty((steps, horizon * n, (horizon + 1) * d))
+    hessian = np.broadcast_to(np.kron(np.eye(horizon), control_weight), (steps, horizon * n, horizon * n)).copy()
+    for i in range(horizon + 1):
+        block = su_blocks[i].T @ q_blocks[:, i]  # (T, m n, d)
+        weighted[:, :, i * d : (i + 1) * d] = block
+        hessian += block @ su_blocks[i]
     first = np.linalg.solve(hessian, weighted)[:, :n, :]  # first command's rows of (31)
     gain = -first @ sx  # (T, n, d)
     feedforward = np.einsum("tkj,tj->tk", first, reference[window].reshape(steps, -1))
