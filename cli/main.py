@@ -184,6 +184,12 @@ def status_command(config: ConfigOption, set_: SetOption = None):
     cfg, paths = _setup(config, set_)
     for s in runner.statuses(cfg, paths).values():
         typer.echo(f"{s.stage:<12} {s.state:<10} {s.reason}".rstrip())
+    readers: dict[tuple[str, Path], list[str]] = {}
+    for stage in runner.pipeline_for(cfg).values():
+        for key, path in runner.external_files(stage, cfg).items():
+            readers.setdefault((key, path), []).append(stage.name)
+    for (key, path), names in readers.items():  # config paths, as resolved
+        typer.echo(f"{key} = {path} (read by {', '.join(names)})")
 
 
 def _version(value: bool):

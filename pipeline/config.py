@@ -145,7 +145,7 @@ class ToyDemos(Section):
     def _grid(self):
         if len(self.start) != len(self.goal):
             raise ValueError("start and goal need the same number of coordinates")
-        if self.duration / self.dt < 1.0:
+        if self.duration / self.dt < 2.0:
             raise ValueError(f"duration / dt must give at least 2 time steps, got {self.duration / self.dt:.3g}")
         return self
 
@@ -413,7 +413,7 @@ class FileDemos(Section):
 class Fit(Section):
     """EM for a GMM of ``components`` Gaussians, eq. (1)-(3), on [t, x, xd] and on [t, q, qd]."""
 
-    components: Annotated[int, Field(ge=1, le=100)] = 5
+    components: Annotated[int, Field(ge=1, le=1000)] = 5
     max_iter: Annotated[int, Field(ge=1, le=100_000)] = 300
     tol: Positive = 1e-7
     reg_covar: Positive = 1e-6

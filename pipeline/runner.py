@@ -146,7 +146,10 @@ def locked(paths: Paths):
     left by a killed process never blocks a later run. Holding it, any temp file in the run or
     report folder is a leftover of an interrupted writer and is removed.
     """
-    paths.runs.mkdir(parents=True, exist_ok=True)
+    try:
+        paths.runs.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise LamicError(f"{paths.runs}: cannot create the run folder: {err.strerror or err}") from None
     lock_path = paths.runs / ".lock"
     try:
         fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)

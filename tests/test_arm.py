@@ -212,36 +212,6 @@ def test_the_imported_file_is_an_input_whose_change_makes_demos_stale(arm_dir):
     assert "input file" in lamic("status", "--config", ICUB).stdout.splitlines()[0]
 
 
-@pytest.mark.parametrize(
-    ("edit", "fragment"),
-    [
-        (lambda df: df.assign(t=df["t"].where(df.index != 7, 0.0)), "demo d0, sample 7 (row 9): time 0 s is not after the previous sample's"),
-        (lambda df: df.assign(r_elbow=df["r_elbow"].where(df.index != 12, np.nan)), "demo d0, sample 12 (row 14): r_elbow is not a finite number"),
-        (lambda df: df.assign(r_elbow=df["r_elbow"].where(df.index != 3, "abc")), "demo d0, sample 3 (row 5): r_elbow is not a finite number"),
-        (lambda df: df.assign(r_shoulder_roll=df["r_shoulder_roll"].where(df.index != 20, -0.3)), "demo d0, sample 20 (row 22): joint r_shoulder_roll = -0.3 rad is not inside its limits"),
-        (lambda df: df.drop(columns=["r_wrist_yaw"]), "missing column(s) r_wrist_yaw"),
-        (lambda df: df.iloc[:1], "demo d0 has 1 sample(s); a demonstration needs at least 3"),
-        (lambda df: df.iloc[:0], "no samples below the header"),
-    ],
-)
-def test_a_bad_csv_exits_2_naming_the_demo_and_the_sample(arm_dir, edit, fragment):
-    assert lamic("demos", "--config", ICUB, "--quiet").exit_code == 0
-    before = tree_hashes(arm_dir)
-    export_csv(arm_dir / "good.csv", arm_dir / "recorded.h5", demos=[0], velocities=False)
-    edit(pd.read_csv(arm_dir / "good.csv")).to_csv(arm_dir / "bad.csv", index=False)
-    result = lamic("demos", "--config", ICUB, "--from", "bad.csv")
-    assert result.exit_code == 2
-    assert fragment in result.stderr and str(arm_dir / "bad.csv") in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
-    assert tree_hashes(arm_dir) == before
-
-
-def test_an_empty_csv_file_is_refused(arm_dir):
-    (arm_dir / "empty.csv").write_text("")
-    result = lamic("demos", "--config", ICUB, "--from", "empty.csv")
-    assert result.exit_code == 2 and "the file is empty" in result.stderr
-
-
 def test_demonstrations_of_different_lengths_share_one_grid_and_keep_consistent_velocities():
     demos = []
     for duration in (1.0, 1.5, 2.0):

@@ -68,6 +68,36 @@ def figure5(
     return _png(fig)
 
 
+def _joint_panels(lower: np.ndarray, upper: np.ndarray, names: list[str], dpi: int):
+    """A grid of one panel per joint, each with its limits drawn; returns the figure and the
+    joints' axes in order."""
+    n = lower.shape[0]
+    cols = 4
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(14, 3.2 * rows), dpi=dpi, sharex=True, squeeze=False)
+    for j, ax in enumerate(axes.flat):
+        if j >= n:
+            ax.axis("off")
+            continue
+        for limit in (lower[j], upper[j]):
+            ax.axhline(limit, color="k", ls="--", lw=0.9)
+        ax.set_title(names[j], fontsize=9)
+        ax.set_ylabel("rad")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    return fig, list(axes.flat)[:n]
+
+
+def _finish_joint_panels(fig, handles, labels, title: str) -> bytes:
+    handles = [*handles, plt.Line2D([], [], color="k", ls="--", lw=0.9)]
+    labels = [*labels, "joint limits"]
+    fig.legend(handles, labels, loc="lower right", ncol=len(labels), fontsize=9)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    return _png(fig)
+
+
 def fused_joints(
     t: np.ndarray,
     q_demos: np.ndarray,
@@ -87,35 +117,19 @@ def fused_joints(
     mean, std : ndarray, shape (K, n)
     lower, upper : ndarray, shape (n,)
     """
-    n = mean.shape[1]
-    cols = 4
-    rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(14, 3.2 * rows), dpi=dpi, sharex=True, squeeze=False)
-    for j, ax in enumerate(axes.flat):
-        if j >= n:
-            ax.axis("off")
-            continue
+    fig, axes = _joint_panels(lower, upper, joint_names, dpi)
+    for j, ax in enumerate(axes):
         for demo in q_demos:
             ax.plot(t, demo[:, j], color="0.7", lw=0.7)
         ax.fill_between(t, mean[:, j] - 2 * std[:, j], mean[:, j] + 2 * std[:, j], color="tab:blue", alpha=0.25)
         ax.plot(t, mean[:, j], color="tab:blue", lw=1.6)
-        for limit in (lower[j], upper[j]):
-            ax.axhline(limit, color="k", ls="--", lw=0.9)
-        ax.set_title(joint_names[j], fontsize=9)
-        ax.set_ylabel("rad")
-        ax.grid(alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
     handles = [
-        plt.Line2D([], [], color="0.7", lw=0.7, label="demonstrations"),
-        plt.Line2D([], [], color="tab:blue", lw=1.6, label="fused mean"),
-        matplotlib.patches.Patch(color="tab:blue", alpha=0.25, label="fused ±2σ"),
-        plt.Line2D([], [], color="k", ls="--", lw=0.9, label="joint limits"),
+        plt.Line2D([], [], color="0.7", lw=0.7),
+        plt.Line2D([], [], color="tab:blue", lw=1.6),
+        matplotlib.patches.Patch(color="tab:blue", alpha=0.25),
     ]
-    fig.legend(handles=handles, loc="lower right", ncol=4, fontsize=9)
-    fig.suptitle("Fused joint trajectory (Gaussian product of Cartesian and joint constraints)")
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    return _png(fig)
+    labels = ["demonstrations", "fused mean", "fused ±2σ"]
+    return _finish_joint_panels(fig, handles, labels, "Fused joint trajectory (Gaussian product of Cartesian and joint constraints)")
 
 
 def _sphere(ax, centre: np.ndarray, radius: float) -> None:
@@ -211,30 +225,12 @@ def joints_figure(
     t: np.ndarray, runs: dict[str, tuple[np.ndarray, dict]], lower: np.ndarray, upper: np.ndarray, names: list[str], dpi: int
 ) -> bytes:
     """Each joint with its limits, for every rollout in ``runs`` (label -> (q (K, n), style))."""
-    n = lower.shape[0]
-    cols = 4
-    rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(14, 3.2 * rows), dpi=dpi, sharex=True, squeeze=False)
-    for j, ax in enumerate(axes.flat):
-        if j >= n:
-            ax.axis("off")
-            continue
+    fig, axes = _joint_panels(lower, upper, names, dpi)
+    for j, ax in enumerate(axes):
         for label, (q, style) in runs.items():
             ax.plot(t, q[:, j], label=label, **style)
-        for limit in (lower[j], upper[j]):
-            ax.axhline(limit, color="k", ls="--", lw=0.9)
-        ax.set_title(names[j], fontsize=9)
-        ax.set_ylabel("rad")
-        ax.grid(alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("t (s)")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    handles.append(plt.Line2D([], [], color="k", ls="--", lw=0.9))
-    labels.append("joint limits")
-    fig.legend(handles, labels, loc="lower right", ncol=len(labels), fontsize=9)
-    fig.suptitle("Joint trajectories of the constrained DMP, with and without the obstacle")
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    return _png(fig)
+    handles, labels = axes[0].get_legend_handles_labels()
+    return _finish_joint_panels(fig, handles, labels, "Joint trajectories of the constrained DMP, with and without the obstacle")
 
 
 def gains_figure(
@@ -260,7 +256,7 @@ def gains_figure(
     fig, (ax, ax_push) = plt.subplots(1, 2, figsize=(13, 4.2), dpi=dpi, gridspec_kw={"width_ratios": [2, 1]})
     for j in range(stiffness.shape[1]):
         ax.plot(t, stiffness[:, j], lw=1.2, label=names[j])
-    ax.set_yscale("log")
+    ax.set_yscale("symlog", linthresh=1.0)  # diagonal stiffness can be negative: coupled gains
     ax.set_xlabel("t (s)")
     ax.set_ylabel("stiffness -K_q (1/s²)")
     ax.grid(alpha=0.3, which="both")

@@ -52,6 +52,13 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     )
     n_steps = max(1, int(round(model.tau / spec.dt)))
     obstacle = np.asarray(config.obstacle.position, dtype=float)
+    start = robot.fk(inner[0])
+    if np.linalg.norm(start - obstacle) <= config.obstacle.safety_radius:
+        raise LamicError(
+            f"{config.source}: obstacle.position lies {np.linalg.norm(start - obstacle):.3g} m from the hand's start "
+            f"{np.round(start, 3).tolist()}, inside the safety radius {config.obstacle.safety_radius:g} m: "
+            "the motion would start in collision"
+        )
     (name, params), = spec.fields.items()
     if name == "fajen":
         field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta)
