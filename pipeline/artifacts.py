@@ -9,8 +9,9 @@ Layout of ``runs/<run>/<stage>.h5``:
 * datasets under slash-separated names, each with a ``units`` attribute.
 
 The content hash covers the datasets (name, dtype, shape, bytes, units) and the attributes that
-describe what was computed. It leaves out ``created_utc`` and ``lamic_version``: two identical
-computations have the same content hash, though their files differ byte-wise.
+describe what was computed. It leaves out ``created_utc``, ``lamic_version`` and ``seed``: two
+identical computations have the same content hash, though their files differ byte-wise, and a
+stage that draws no random numbers gives the same content whatever the seed.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ from pipeline.errors import LamicError, StageOrderError
 
 SCHEMA = 1
 TMP_MARK = ".tmp-"
-_NOT_CONTENT = {"created_utc", "lamic_version", "complete", "content_sha256"}
+# Provenance, not content: a rerun with another seed that draws nothing yields the same content.
+_NOT_CONTENT = {"created_utc", "lamic_version", "seed", "complete", "content_sha256"}
 # Test hook: when set to a path, a writer creates that file half-way through writing its temp file
 # and then waits, so tests can interrupt a stage at a known point. Unset in normal use.
 HOLD_ENV = "LAMIC_TEST_HOLD_WRITE"

@@ -1,33 +1,56 @@
-"""A stage killed half-way leaves nothing any reader accepts, and the next run redoes it."""
+"""Interruption and concurrency: every stage of both pipelines is killed half-way through writing its
+artifact, by SIGINT and by SIGKILL. Nothing half-written is accepted, the next `lamic run` redoes
+the stage, and the run ends with the metrics of an uninterrupted one."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
 from pipeline.artifacts import HOLD_ENV
-from tests.conftest import LAMIC, lamic
+from tests.conftest import LAMIC, REPO, lamic
 
-CONFIG = "configs/toy.yaml"
+TOY = "configs/toy.yaml"
+ICUB = "configs/icub_transport.yaml"
+SMALL = ["--set", "learn_hyper.runs=2", "--set", "learn_hyper.initial=5", "--set", "learn_hyper.trials=10", "--set", "learn_hyper.heldout=4"]
+TOY_STAGES = {"demos": "demos.h5", "train-cdmp": "cdmp.h5", "evaluate": "metrics.h5", "report": "report.h5"}
+ARM_STAGES = {
+    "demos": "demos.h5", "fit": "gmm.h5", "fuse": "fused.h5", "train-cdmp": "cdmp.h5",
+    "learn-hyper": "crkr.h5", "control": "control.h5", "evaluate": "metrics.h5", "report": "report.h5",
+}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
-@pytest.mark.parametrize("stage,output", [("train-cdmp", "cdmp.h5"), ("report", "report.h5")])
-def test_an_interrupted_stage_is_redone_by_the_next_run(workdir, sig, stage, output):
-    assert lamic("run", "--config", CONFIG, "--quiet").exit_code == 0
-    metrics_before = (workdir / "reports" / "toy" / "metrics.json").read_bytes()
-    target = workdir / "runs" / "toy" / output
-    target.unlink()  # the stage must run again; the writer then holds half-way
-
-    marker = workdir / "held"
-    env = {**os.environ, HOLD_ENV: str(marker)}
-    proc = subprocess.Popen([*LAMIC, stage, "--config", CONFIG], env=env, stderr=subprocess.PIPE, text=True)
+def _finished(factory, config: str, extra: list[str]) -> Path:
+    root = factory.mktemp(Path(config).stem)
+    (root / "configs").mkdir()
+    shutil.copy(REPO / config, root / config)
+    cwd = os.getcwd()
+    os.chdir(root)
     try:
-        deadline = time.monotonic() + 60
+        assert lamic("run", "--config", config, "--quiet", *extra).exit_code == 0
+    finally:
+        os.chdir(cwd)
+    return root
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    return {"toy": _finished(tmp_path_factory, TOY, []), "arm": _finished(tmp_path_factory, ICUB, SMALL)}
+
+
+def hold_and_signal(args: list[str], cwd: Path, sig: int) -> tuple[int, str]:
+    """Start lamic, wait until it is half-way through writing an artifact, send ``sig``."""
+    marker = cwd / "held"
+    marker.unlink(missing_ok=True)
+    proc = subprocess.Popen([*LAMIC, *args], cwd=cwd, env={**os.environ, HOLD_ENV: str(marker)}, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
         while not marker.exists():
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline, "the stage never reached its write"
@@ -36,38 +59,59 @@ def test_an_interrupted_stage_is_redone_by_the_next_run(workdir, sig, stage, out
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130 and err.strip() == "lamic: interrupted; the stage in progress wrote nothing"
+    return proc.returncode, err
+
+
+CASES = [(kind, stage, sig) for kind, stages in (("toy", TOY_STAGES), ("arm", ARM_STAGES)) for stage in stages for sig in ("SIGINT", "SIGKILL")]
+
+
+@pytest.mark.parametrize(("kind", "stage", "sig"), CASES, ids=[f"{k}-{s}-{g}" for k, s, g in CASES])
+def test_an_interrupted_stage_is_redone_and_the_run_ends_as_if_uninterrupted(finished, tmp_path, kind, stage, sig):
+    work = tmp_path / "work"
+    shutil.copytree(finished[kind], work)
+    config, extra, run = (TOY, [], "toy") if kind == "toy" else (ICUB, SMALL, "icub_transport")
+    output = (TOY_STAGES if kind == "toy" else ARM_STAGES)[stage]
+    target = work / "runs" / run / output
+    metrics_before = (work / "reports" / run / "metrics.json").read_bytes()
+    target.unlink()  # the stage must run again, so its writer reaches the hold
+
+    code, err = hold_and_signal([stage, "--config", config, *extra], work, getattr(signal, sig))
+    if sig == "SIGINT":
+        assert code == 130 and err.strip() == "lamic: interrupted; the stage in progress wrote nothing"
     else:
-        assert proc.returncode == -signal.SIGKILL
+        assert code == -signal.SIGKILL
     assert not target.exists()  # the half-written temp file never takes the artifact's name
+    status = subprocess.run([*LAMIC, "status", "--config", config, *extra], cwd=work, capture_output=True, text=True)
+    assert f"{stage:<12} missing" in status.stdout
 
-    status = lamic("status", "--config", CONFIG).stdout
-    assert f"{stage:<12} missing" in status
-    rerun = lamic("run", "--config", CONFIG)
-    assert rerun.exit_code == 0, rerun.stderr
+    rerun = subprocess.run([*LAMIC, "run", "--config", config, *extra], cwd=work, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
     assert f"{stage:<12} wrote" in rerun.stdout
-    assert not [p for p in (workdir / "runs" / "toy").iterdir() if ".tmp-" in p.name]
-    assert (workdir / "reports" / "toy" / "metrics.json").read_bytes() == metrics_before
+    assert not [p for p in (work / "runs" / run).iterdir() if ".tmp-" in p.name]
+    assert (work / "reports" / run / "metrics.json").read_bytes() == metrics_before
 
 
-def test_a_second_run_on_a_busy_run_folder_refuses_and_changes_nothing(workdir):
-    marker = workdir / "held"
-    env = {**os.environ, HOLD_ENV: str(marker)}
-    proc = subprocess.Popen([*LAMIC, "run", "--config", CONFIG, "--quiet"], env=env, stderr=subprocess.PIPE, text=True)
+def test_a_second_run_on_a_busy_run_folder_refuses_and_changes_nothing(finished, tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    shutil.copytree(finished["toy"], work)
+    monkeypatch.chdir(work)
+    (work / "runs" / "toy" / "cdmp.h5").unlink()
+    marker = work / "held"
+    proc = subprocess.Popen([*LAMIC, "run", "--config", TOY, "--quiet"], env={**os.environ, HOLD_ENV: str(marker)}, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         while not marker.exists():
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline
             time.sleep(0.02)
-        second = lamic("run", "--config", CONFIG)
+        second = lamic("run", "--config", TOY)
         assert second.exit_code == 2
         assert f"runs/toy: in use by lamic process {proc.pid}; wait for it to finish" in second.stderr
         # the first run's temp file survives the refused second run
-        assert [p.name for p in (workdir / "runs" / "toy").iterdir() if ".tmp-" in p.name]
+        assert [p.name for p in (work / "runs" / "toy").iterdir() if ".tmp-" in p.name]
     finally:
         proc.kill()
         proc.wait(timeout=60)
-    # the killed holder's lock does not block the next run
-    assert lamic("run", "--config", CONFIG, "--quiet").exit_code == 0
+    # the killed holder's lock does not block the next run, which clears its temp file
+    assert lamic("run", "--config", TOY, "--quiet").exit_code == 0
+    assert not [p for p in (work / "runs" / "toy").iterdir() if ".tmp-" in p.name]

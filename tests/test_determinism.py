@@ -1,0 +1,106 @@
+"""Determinism (the same config twice gives the same results), what a seed change touches, and a
+few guards of the security items: config paths are resolved and reported, no pickle anywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pipeline.artifacts import Artifact
+from pipeline.core.crkr import Crkr
+from tests.conftest import REPO, lamic
+
+ICUB = "configs/icub_transport.yaml"
+SMALL = ["--set", "learn_hyper.runs=2", "--set", "learn_hyper.initial=5", "--set", "learn_hyper.trials=10", "--set", "learn_hyper.heldout=4"]
+STAGES = {"demos": "demos.h5", "fit": "gmm.h5", "fuse": "fused.h5", "train-cdmp": "cdmp.h5", "learn-hyper": "crkr.h5",
+          "control": "control.h5", "evaluate": "metrics.h5", "report": "report.h5"}
+
+
+def run_in(folder: Path, *extra: str) -> dict[str, str]:
+    """Run the arm config in ``folder``; return each artifact's content hash."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "configs").mkdir(exist_ok=True)
+    shutil.copy(REPO / ICUB, folder / ICUB)
+    cwd = os.getcwd()
+    os.chdir(folder)
+    try:
+        result = lamic("run", "--config", ICUB, "--quiet", *SMALL, *extra)
+    finally:
+        os.chdir(cwd)
+    assert result.exit_code == 0, result.stderr
+    return {s: Artifact(folder / "runs" / "icub_transport" / f, s).content_hash() for s, f in STAGES.items()}
+
+
+def test_the_same_config_twice_gives_identical_metrics_and_datasets(tmp_path):
+    first, second = run_in(tmp_path / "a"), run_in(tmp_path / "b")
+    assert first == second
+    metrics = [(tmp_path / d / "reports" / "icub_transport" / "metrics.json").read_bytes() for d in ("a", "b")]
+    assert metrics[0] == metrics[1]
+
+
+def test_a_seed_change_reaches_only_the_stochastic_stages_and_those_downstream(tmp_path, monkeypatch):
+    base = run_in(tmp_path / "a")
+    monkeypatch.chdir(tmp_path / "a")
+    status = lamic("status", "--config", ICUB, *SMALL, "--set", "run.seed=1").stdout.splitlines()
+    reasons = {line.split()[0]: line.split(None, 2)[1:] for line in status}
+    for stage in ("demos", "fit", "learn-hyper"):  # the stochastic ones
+        assert reasons[stage][0] == "stale" and "run.seed changed (0 -> 1)" in reasons[stage][1]
+    for stage in ("fuse", "train-cdmp", "control", "evaluate", "report"):
+        assert reasons[stage][0] == "stale" and reasons[stage][1].startswith("upstream ")
+    other = run_in(tmp_path / "a", "--set", "run.seed=1")
+    assert all(other[s] != base[s] for s in STAGES)  # new demonstrations change everything after them
+
+
+def test_a_seed_change_on_the_toy_reruns_demos_only(tmp_path, monkeypatch):
+    (tmp_path / "configs").mkdir()
+    shutil.copy(REPO / "configs" / "toy.yaml", tmp_path / "configs")
+    monkeypatch.chdir(tmp_path)
+    assert lamic("run", "-c", "configs/toy.yaml", "-q").exit_code == 0
+    before = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}
+    result = lamic("run", "-c", "configs/toy.yaml", "--set", "run.seed=7")
+    # the toy's one demonstration draws nothing: demos reruns, its content is unchanged, nothing else runs
+    assert "demos        wrote" in result.stdout and result.stdout.count("fresh, skipped") == 3
+    after = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}
+    assert [name for name in before if before[name] != after[name]] == ["demos.h5"]
+
+
+def test_config_paths_are_resolved_and_reported(tmp_path, monkeypatch):
+    (tmp_path / "configs").mkdir()
+    text = (REPO / ICUB).read_text().replace("model: iCubGazeboV2_5", f"urdf: {REPO / 'tests' / 'data' / 'arm4.urdf'}")
+    (tmp_path / ICUB).write_text(text)
+    monkeypatch.chdir(tmp_path)
+    out = lamic("status", "--config", ICUB, "--set", "demos={kind: file, path: ../recorded.csv}").stdout
+    assert f"demos.path = {tmp_path / 'recorded.csv'} (read by demos)" in out
+    assert f"robot.urdf = {REPO / 'tests' / 'data' / 'arm4.urdf'} (read by demos, fuse" in out
+
+
+def test_no_pickle_anywhere_and_hdf5_is_read_only_through_artifacts():
+    sources = [p for folder in ("pipeline", "cli") for p in (REPO / folder).rglob("*.py")]
+    for path in sources:
+        text = path.read_text()
+        assert not re.search(r"\bimport pickle\b|\bfrom pickle\b|allow_pickle=True|\.to_pickle|read_pickle", text), path
+        if path.name != "artifacts.py":
+            assert "h5py.File(" not in text, f"{path} reads HDF5 past pipeline.artifacts"
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(1, 60),
+    ridge=st.floats(0.01, 5.0),
+    bandwidth=st.floats(0.01, 2.0),
+)
+def test_crkr_variance_is_never_negative(seed, n, ridge, bandwidth):
+    rng = np.random.default_rng(seed)
+    policy = Crkr(2, 1, bandwidth=bandwidth, ridge=ridge, prior_mean=[0.0], capacity=n)
+    for _ in range(n):
+        policy.add(rng.uniform(-1, 1, 2), rng.standard_normal(1), float(rng.uniform(1e-3, 10)))
+    _, variance = policy.predict(rng.uniform(-2, 2, (50, 2)))
+    assert np.all(variance >= 0) and np.all(variance <= 1 + ridge + 1e-12)
