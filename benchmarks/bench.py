@@ -26,7 +26,6 @@ sys.path.insert(0, str(REPO))
 
 from pipeline.artifacts import Artifact  # noqa: E402
 from pipeline.config import load_config  # noqa: E402
-from pipeline.core import fields  # noqa: E402
 from pipeline.core.cdmp import avoidance_rollouts  # noqa: E402
 from pipeline.core.crkr import Crkr, dense_predict  # noqa: E402
 from pipeline.core.gmm import gmr  # noqa: E402

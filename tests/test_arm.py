@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from pipeline.core.demos import to_common_grid
-from tests.conftest import REPO, lamic, tree_hashes
+from tests.conftest import REPO, lamic
 
 ICUB = "configs/icub_transport.yaml"
 # learn-hyper at a test's size: the paper's sizes are for `make reproduce`

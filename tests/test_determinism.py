@@ -3,7 +3,6 @@ few guards of the security items: config paths are resolved and reported, no pic
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import shutil

@@ -34,7 +34,7 @@ def _claim(metric: str, better: str, worse: str, table: pd.DataFrame) -> str:
     label = {"rmse": "RMSE", "procrustes": "the Procrustes distance"}[metric]
     b, w = row[better], row[worse]
     if np.isnan(b) or np.isnan(w):
-        return f"cannot be judged: this run did not reproduce with both fields."
+        return "cannot be judged: this run did not reproduce with both fields."
     verdict = "holds" if b < w else "does not hold"
     return (
         f"{verdict} on this run: {label} is {b:.4g} for {better.capitalize()} and {w:.4g} for "
