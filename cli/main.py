@@ -15,7 +15,7 @@ from typing import Annotated
 
 import typer
 
-from pipeline import __version__, compare, runner
+from pipeline import __version__, compare, progress, runner
 from pipeline.config import Config, load_config
 from pipeline.errors import LamicError
 from pipeline.stages import PIPELINES, Stage
@@ -71,6 +71,7 @@ def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, for
             typer.echo(f"{stage.name:<12} {skip}")
         return
     start = time.perf_counter()
+    progress.enabled = not quiet
     out, result = runner.execute(stage, cfg, paths, str(config))
     for warning in result.warnings:
         typer.echo(f"lamic: warning: {warning}", err=True)
