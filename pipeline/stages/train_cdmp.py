@@ -1,4 +1,4 @@
-"""Stage train-cdmp: fit the DMP of eq. (23) and reproduce it without and with each obstacle field.
+"""Stage train-cdmp (toy): fit the DMP of eq. (23), reproduce it without and with each field.
 
 The demonstration (the first, for the toy's single one) is fitted in the DMP's coordinates: tanh
 space (22) when the robot has limits, the coordinates themselves otherwise. Each rollout spans the
