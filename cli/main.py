@@ -66,13 +66,14 @@ def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
 
 def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, skip: str):
     """Run a stage unless it is fresh (and not forced); say which, unless quiet."""
-    if runner.statuses(cfg, paths)[stage.name].fresh and not force:
+    current = runner.statuses(cfg, paths)
+    if current[stage.name].fresh and not force:
         if not quiet:
             typer.echo(f"{stage.name:<12} {skip}")
         return
     start = time.perf_counter()
     progress.enabled = not quiet
-    out, result = runner.execute(stage, cfg, paths, str(config))
+    out, result = runner.execute(stage, cfg, paths, str(config), upstream=current)
     for warning in result.warnings:
         typer.echo(f"lamic: warning: {warning}", err=True)
     if not quiet:

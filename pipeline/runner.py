@@ -46,11 +46,13 @@ class Paths:
 
 @dataclass(frozen=True)
 class Status:
-    """A stage's state: 'fresh', 'stale', 'missing' or 'incomplete', with the reason."""
+    """A stage's state: 'fresh', 'stale', 'missing' or 'incomplete', with the reason, and the
+    content hash of its artifact when that is intact (so its consumers need not hash it again)."""
 
     stage: str
     state: str
     reason: str = ""
+    content: str = ""
 
     @property
     def fresh(self) -> bool:
@@ -99,35 +101,40 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         art = Artifact(path, stage.name)
     except StageOrderError as err:
         return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
-    if art.content_hash() != art.attrs.get("content_sha256"):
+    content = art.content_hash()
+    if content != art.attrs.get("content_sha256"):
         return Status(stage.name, "stale", f"{path.name} was modified after it was written")
+
+    def stale(reason: str) -> Status:
+        return Status(stage.name, "stale", reason, content)
+
     if art.attrs.get("lamic_version") != __version__:
-        return Status(stage.name, "stale", f"written by lamic {art.attrs.get('lamic_version')}, this is {__version__}")
+        return stale(f"written by lamic {art.attrs.get('lamic_version')}, this is {__version__}")
     changed = _diff(art.config, section_dump(config, stage.sections))
     if changed:
-        return Status(stage.name, "stale", "config changed: " + ", ".join(changed))
+        return stale("config changed: " + ", ".join(changed))
     if stage.stochastic and art.attrs.get("seed") != config.run.seed:
-        return Status(stage.name, "stale", f"run.seed changed ({art.attrs.get('seed')} -> {config.run.seed})")
+        return stale(f"run.seed changed ({art.attrs.get('seed')} -> {config.run.seed})")
     for name in stage.inputs:
         up = upstream[name]
         if not up.fresh:
-            return Status(stage.name, "stale", f"upstream {name} is {up.state}")
+            return stale(f"upstream {name} is {up.state}")
     recorded = art.inputs
     stages = pipeline_for(config)
     for name in stage.inputs:
         source = paths.output(stages[name])
-        if recorded.get(source.name) != Artifact(source, name).content_hash():
-            return Status(stage.name, "stale", f"input {source.name} changed since this stage ran")
+        if recorded.get(source.name) != upstream[name].content:
+            return stale(f"input {source.name} changed since this stage ran")
     for path in external_files(stage, config).values():
         if recorded.get(str(path)) != _file_hash(path):
-            return Status(stage.name, "stale", f"input file {path} changed or is missing")
+            return stale(f"input file {path} changed or is missing")
     for rel, digest in art.files.items():
         target = paths.root / rel
         if not target.exists():
-            return Status(stage.name, "stale", f"{rel} is missing")
+            return stale(f"{rel} is missing")
         if artifacts.sha256_bytes(target.read_bytes()) != digest:
-            return Status(stage.name, "stale", f"{rel} was changed after it was written")
-    return Status(stage.name, "fresh")
+            return stale(f"{rel} was changed after it was written")
+    return Status(stage.name, "fresh", content=content)
 
 
 def statuses(config: Config, paths: Paths) -> dict[str, Status]:
@@ -184,12 +191,15 @@ def _check_writable(paths: Paths) -> None:
             raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
 
 
-def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tuple[Path, StageResult]:
+def execute(
+    stage: Stage, config: Config, paths: Paths, config_file: str, upstream: dict[str, Status] | None = None
+) -> tuple[Path, StageResult]:
     """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``.
 
+    ``upstream`` is the caller's ``statuses`` of this very moment, if it has them.
     Returns the artifact's path and the stage's result (for its summary and warnings).
     """
-    upstream = statuses(config, paths)
+    upstream = upstream if upstream is not None else statuses(config, paths)
     for name in stage.inputs:
         up = upstream[name]
         if not up.fresh:
@@ -200,7 +210,7 @@ def execute(stage: Stage, config: Config, paths: Paths, config_file: str) -> tup
     _check_writable(paths)
     stages = pipeline_for(config)
     inputs = {name: Artifact(paths.output(stages[name]), name) for name in stage.inputs}
-    recorded = {inputs[n].path.name: inputs[n].content_hash() for n in stage.inputs}
+    recorded = {inputs[n].path.name: upstream[n].content for n in stage.inputs}
     for key, path in external_files(stage, config).items():
         digest = _file_hash(path)
         if digest is None:
