@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -15,6 +16,9 @@ from cli.main import app
 
 REPO = Path(__file__).resolve().parents[1]
 LAMIC = [sys.executable, "-m", "cli"]
+# learn-hyper at a test's size: the paper's sizes are for `make reproduce`
+SMALL = [*("--set", "learn_hyper.runs=2"), *("--set", "learn_hyper.initial=5"),
+         *("--set", "learn_hyper.trials=10"), *("--set", "learn_hyper.heldout=4")]
 
 
 @pytest.fixture
@@ -24,6 +28,21 @@ def workdir(tmp_path, monkeypatch) -> Path:
     shutil.copy(REPO / "configs" / "toy.yaml", tmp_path / "configs" / "toy.yaml")
     monkeypatch.chdir(tmp_path)
     return tmp_path
+
+
+def run_shipped(root: Path, config: str, *args: str) -> Path:
+    """Copy the shipped ``config`` (e.g. "configs/toy.yaml") into ``root`` and run all its stages
+    there with the extra CLI ``args``; return ``root``."""
+    (root / "configs").mkdir(parents=True, exist_ok=True)
+    shutil.copy(REPO / config, root / config)
+    cwd = os.getcwd()
+    os.chdir(root)
+    try:
+        result = lamic("run", "--config", config, "--quiet", *args)
+    finally:
+        os.chdir(cwd)
+    assert result.exit_code == 0, result.stderr
+    return root
 
 
 def lamic(*args: str):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 
 import h5py
@@ -13,32 +12,15 @@ import pytest
 import yaml
 
 from pipeline.core.demos import to_common_grid
-from tests.conftest import REPO, lamic
+from tests.conftest import REPO, SMALL, lamic, run_shipped
 
 ICUB = "configs/icub_transport.yaml"
-# learn-hyper at a test's size: the paper's sizes are for `make reproduce`
-SMALL = [
-    *("--set", "learn_hyper.runs=2"),
-    *("--set", "learn_hyper.initial=5"),
-    *("--set", "learn_hyper.trials=20"),
-    *("--set", "learn_hyper.heldout=4"),
-]
 
 
 @pytest.fixture(scope="module")
 def icub_run(tmp_path_factory):
     """The shipped iCub config run once; every test of this module reads the result."""
-    root = tmp_path_factory.mktemp("icub")
-    (root / "configs").mkdir()
-    shutil.copy(REPO / ICUB, root / ICUB)
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        result = lamic("run", "--config", ICUB, *SMALL)
-    finally:
-        os.chdir(cwd)
-    assert result.exit_code == 0, result.stderr
-    return root
+    return run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)
 
 
 @pytest.fixture

@@ -8,7 +8,6 @@ rejected command has real artifacts to damage.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 
@@ -16,39 +15,23 @@ import h5py
 import pandas as pd
 import pytest
 
-from tests.conftest import REPO, lamic, tree_hashes
+from tests.conftest import SMALL, lamic, run_shipped, tree_hashes
 
 TOY = "configs/toy.yaml"
 ICUB = "configs/icub_transport.yaml"
-SMALL = [f"learn_hyper.{k}={v}" for k, v in (("runs", 2), ("initial", 5), ("trials", 10), ("heldout", 4))]
-
-
-def _prepared(factory, config: str, sets: list[str]) -> Path:
-    root = factory.mktemp(Path(config).stem)
-    (root / "configs").mkdir()
-    shutil.copy(REPO / config, root / config)
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        args = [a for s in sets for a in ("--set", s)]
-        result = lamic("run", "--config", config, "--quiet", *args)
-    finally:
-        os.chdir(cwd)
-    assert result.exit_code == 0, result.stderr
-    return root
 
 
 @pytest.fixture(scope="module")
 def toy_run(tmp_path_factory):
-    return _prepared(tmp_path_factory, TOY, [])
+    return run_shipped(tmp_path_factory.mktemp("toy"), TOY)
 
 
 @pytest.fixture(scope="module")
 def arm_run(tmp_path_factory):
-    root = _prepared(tmp_path_factory, ICUB, SMALL)
+    root = run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)
     # the small learn-hyper size becomes the config's own, so that every stage is fresh
     text = (root / ICUB).read_text()
-    for item in SMALL:
+    for item in SMALL[1::2]:
         key, value = item.removeprefix("learn_hyper.").split("=")
         text = text.replace(f"\n  {key}: ", f"\n  {key}: {value}  # was ", 1)
     (root / ICUB).write_text(text)

@@ -3,7 +3,6 @@ few guards of the security items: config paths are resolved and reported, no pic
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 from pathlib import Path
@@ -14,26 +13,16 @@ from hypothesis import strategies as st
 
 from pipeline.artifacts import Artifact
 from pipeline.core.crkr import Crkr
-from tests.conftest import REPO, lamic
+from tests.conftest import REPO, SMALL, lamic, run_shipped
 
 ICUB = "configs/icub_transport.yaml"
-SMALL = ["--set", "learn_hyper.runs=2", "--set", "learn_hyper.initial=5", "--set", "learn_hyper.trials=10", "--set", "learn_hyper.heldout=4"]
 STAGES = {"demos": "demos.h5", "fit": "gmm.h5", "fuse": "fused.h5", "train-cdmp": "cdmp.h5", "learn-hyper": "crkr.h5",
           "control": "control.h5", "evaluate": "metrics.h5", "report": "report.h5"}
 
 
 def run_in(folder: Path, *extra: str) -> dict[str, str]:
     """Run the arm config in ``folder``; return each artifact's content hash."""
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "configs").mkdir(exist_ok=True)
-    shutil.copy(REPO / ICUB, folder / ICUB)
-    cwd = os.getcwd()
-    os.chdir(folder)
-    try:
-        result = lamic("run", "--config", ICUB, "--quiet", *SMALL, *extra)
-    finally:
-        os.chdir(cwd)
-    assert result.exit_code == 0, result.stderr
+    run_shipped(folder, ICUB, *SMALL, *extra)
     return {s: Artifact(folder / "runs" / "icub_transport" / f, s).content_hash() for s, f in STAGES.items()}
 
 

@@ -14,11 +14,10 @@ from pathlib import Path
 import pytest
 
 from pipeline.artifacts import HOLD_ENV
-from tests.conftest import LAMIC, REPO, lamic
+from tests.conftest import LAMIC, SMALL, lamic, run_shipped
 
 TOY = "configs/toy.yaml"
 ICUB = "configs/icub_transport.yaml"
-SMALL = ["--set", "learn_hyper.runs=2", "--set", "learn_hyper.initial=5", "--set", "learn_hyper.trials=10", "--set", "learn_hyper.heldout=4"]
 TOY_STAGES = {"demos": "demos.h5", "train-cdmp": "cdmp.h5", "evaluate": "metrics.h5", "report": "report.h5"}
 ARM_STAGES = {
     "demos": "demos.h5", "fit": "gmm.h5", "fuse": "fused.h5", "train-cdmp": "cdmp.h5",
@@ -26,22 +25,9 @@ ARM_STAGES = {
 }
 
 
-def _finished(factory, config: str, extra: list[str]) -> Path:
-    root = factory.mktemp(Path(config).stem)
-    (root / "configs").mkdir()
-    shutil.copy(REPO / config, root / config)
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        assert lamic("run", "--config", config, "--quiet", *extra).exit_code == 0
-    finally:
-        os.chdir(cwd)
-    return root
-
-
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
-    return {"toy": _finished(tmp_path_factory, TOY, []), "arm": _finished(tmp_path_factory, ICUB, SMALL)}
+    return {"toy": run_shipped(tmp_path_factory.mktemp("toy"), TOY), "arm": run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)}
 
 
 def hold_and_signal(args: list[str], cwd: Path, sig: int) -> tuple[int, str]:

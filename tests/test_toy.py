@@ -3,30 +3,18 @@
 from __future__ import annotations
 
 import json
-import os
-import shutil
 
 import pandas as pd
 import pytest
 
 from pipeline.report.paper import TABLE1
-from tests.conftest import REPO, lamic
+from tests.conftest import run_shipped
 
 
 @pytest.fixture(scope="module")
 def toy(tmp_path_factory):
     """Run the shipped toy config once, in its own folder, for every test of this module."""
-    root = tmp_path_factory.mktemp("toy")
-    (root / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "toy.yaml", root / "configs" / "toy.yaml")
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        result = lamic("run", "--config", "configs/toy.yaml")
-    finally:
-        os.chdir(cwd)
-    assert result.exit_code == 0, result.stderr
-    return root / "reports" / "toy"
+    return run_shipped(tmp_path_factory.mktemp("toy"), "configs/toy.yaml") / "reports" / "toy"
 
 
 def test_table1_csv_has_the_paper_layout(toy):
