@@ -162,10 +162,15 @@ class KhatibField(Section):
 
 
 class FajenField(Section):
-    """Fajen's steering field (12)-(14): strength gamma (s) and angular decay beta (1/rad)."""
+    """Fajen's steering field (12)-(14): strength gamma (s) and angular decay beta (1/rad).
+
+    ``cutoff``: zero the field once the obstacle is behind the motion (phi >= pi/2). It is not in
+    eq. (12), so the default is False; see core.fields.fajen.
+    """
 
     gamma: NonNegative
     beta: Positive
+    cutoff: bool = False
 
 
 class Fields(Section):
@@ -240,8 +245,11 @@ class LearnHyper(Section):
     whose centre (in log space) is the CrKR prior mean. Trial obstacles are drawn uniformly from
     the box ``obstacle.position +- region`` (m). Exploration noise has standard deviation
     ``exploration`` (in log units) times the CrKR sigma(s). The cost is the Procrustes distance of
-    the Cartesian path to the fused one plus ``penalty`` * max(0, r - d_min) / r for a minimum
-    obstacle distance d_min below the safety radius r. ``heldout`` greedy rollouts at obstacles
+    the Cartesian path to the fused one plus ``penalty`` * max(0, r + m - d_min) / r for a minimum
+    obstacle distance d_min below the safety radius r plus the ``margin`` m (m), so that the
+    optimum keeps clear of the radius instead of sitting on it. ``landscape``: the cost at the
+    paper's obstacle is also evaluated on a log grid of landscape x landscape (gamma, beta) over
+    the initial boxes, to show what learning could reach. ``heldout`` greedy rollouts at obstacles
     drawn from the same region test the final policies; every ``probe_every`` trials the greedy
     policy is also scored at the paper's obstacle, for the learning curve.
     """
@@ -256,6 +264,8 @@ class LearnHyper(Section):
     beta_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [0.5, 10.0]
     exploration: Positive = 0.3
     penalty: NonNegative = 20.0
+    margin: NonNegative = 0.01
+    landscape: Annotated[int, Field(ge=5, le=400)] = 40
     heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
     probe_every: Annotated[int, Field(ge=1)] = 20
 
@@ -278,6 +288,20 @@ class ReportSection(Section):
     """Figures and tables."""
 
     dpi: Annotated[int, Field(ge=50, le=600)] = 120
+
+
+class ArmReport(ReportSection):
+    """``seeds``: the run seeds every verdict is computed over. Each seed other than run.seed is a
+    companion run of the same config, runs/<name>-seed<k>/, which `lamic run` brings up to date
+    before this run's report."""
+
+    seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(max_length=100)] = []
+
+    @model_validator(mode="after")
+    def _unique(self):
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError("report.seeds names a seed twice")
+        return self
 
 
 class Experiment(Section):
@@ -436,24 +460,48 @@ class Fuse(Section):
     regularisation: Positive = 1e-8
 
 
+class FullReading(Section):
+    """Eq. (26) as printed: Q_t is the inverse of the fused [q, qd] covariance. R = control_weight I."""
+
+    control_weight: Positive = 1e-2
+
+
+class PositionReading(Section):
+    """The position-only precision of Calinon et al. (2014): Q_t = blockdiag(Sigma_qq^-1,
+    velocity_weight I). R = control_weight I."""
+
+    control_weight: Positive = 1.0
+    velocity_weight: NonNegative = 0.0
+
+
 class Control(Section):
-    """Receding-horizon batch LQT (26)-(31) on the joint double integrator (27).
+    """Receding-horizon batch LQT (26)-(31) on the joint double integrator (27), in two readings.
 
     ``track``: ``learned`` follows the CDMP avoidance trajectory of the learned field (the greedy
     policy of the median learn-hyper run), ``configured`` the one train-cdmp made with the
-    configured field. The precision is the inverse of the fused covariance plus
-    ``regularisation`` * I. The disturbance experiment pushes the arm at each of ``push_times``
-    (s) in turn, with a joint-velocity impulse of ``push_speed`` rad/s on every joint, and measures
-    the largest joint deviation within ``push_window`` s.
+    configured field. Both readings of the precision (``full`` and ``position``) are computed on
+    the same reference; ``precision`` names the one whose executed motion evaluate scores. The
+    covariance is regularised by ``regularisation`` * I before it is inverted.
+
+    The push experiment: at ``pushes`` instants spread evenly over [0, T - push_window], one
+    joint-velocity impulse of ``push_speed`` rad/s along the largest- and one along the
+    smallest-variance eigenvector of Sigma_qq; the deviation is the mean joint-position deviation
+    over the following ``push_window`` s. ``sensitivity`` lists the values of R (times I) the
+    verdict statistics are recomputed at, for both readings.
     """
 
     horizon: Annotated[int, Field(ge=1, le=200)] = 10
-    control_weight: Positive = 1e-2
+    precision: Literal["full", "position"] = "full"
+    full: FullReading = FullReading()
+    position: PositionReading = PositionReading()
     regularisation: Positive = 1e-6
     track: Literal["learned", "configured"] = "learned"
-    push_times: Annotated[list[NonNegative], Field(min_length=2)] = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    pushes: Annotated[int, Field(ge=3, le=1000)] = 25
     push_speed: Positive = 0.2
     push_window: Positive = 0.6
+    sensitivity: Annotated[list[Positive], Field(min_length=2, max_length=50)] = [
+        1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1000.0
+    ]
 
 
 class ArmEvaluate(Section):
@@ -475,7 +523,7 @@ class ArmConfig(Experiment):
     learn_hyper: LearnHyper = LearnHyper()
     control: Control = Control()
     evaluate: ArmEvaluate = ArmEvaluate()
-    report: ReportSection = ReportSection()
+    report: ArmReport = ArmReport()
 
     @model_validator(mode="after")
     def _dimensions(self):

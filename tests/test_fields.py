@@ -14,9 +14,28 @@ vectors3 = st.lists(st.floats(-2, 2), min_size=3, max_size=3).map(np.array)
 
 @settings(max_examples=100, deadline=None)
 @given(x=vectors3, v=vectors3, o=vectors3)
-def test_fajen_is_zero_when_the_obstacle_is_behind_the_motion(x, v, o):
+def test_fajen_with_cutoff_is_zero_when_the_obstacle_is_behind_the_motion(x, v, o):
     assume(np.dot(o - x, v) <= 0)
-    assert np.all(fajen(x, v, o, gamma=1e6, beta=1.0) == 0.0)
+    assert np.all(fajen(x, v, o, gamma=1e6, beta=1.0, cutoff=True) == 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(x=vectors3, v=vectors3, o=vectors3, gamma=st.floats(0, 1e4), beta=st.floats(0.1, 20))
+def test_fajen_cutoff_changes_nothing_ahead_of_the_motion(x, v, o, gamma, beta):
+    assume(np.dot(o - x, v) > 0)
+    assert np.array_equal(fajen(x, v, o, gamma, beta, cutoff=True), fajen(x, v, o, gamma, beta))
+
+
+@pytest.mark.parametrize("beta", [20 / np.pi, 1.8, 0.5])
+def test_fajen_as_printed_is_continuous_across_a_right_angle(beta):
+    # the obstacle at angle phi from the velocity, phi swept through pi/2 in steps of 1e-7 rad
+    phi = np.pi / 2 + np.linspace(-1e-6, 1e-6, 21)
+    o = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    p = fajen(np.zeros(2), np.array([1.0, 0.0]), o, gamma=1000.0, beta=beta)
+    peak = 1000.0 * np.exp(-1.0) / beta  # max of gamma |xd| phi exp(-beta phi), at phi = 1/beta
+    assert np.abs(np.diff(p, axis=0)).max() <= 1e-5 * peak
+    # and it is what (12) gives there: magnitude gamma |xd| phi exp(-beta phi), never zero
+    np.testing.assert_allclose(np.linalg.norm(p, axis=1), 1000.0 * phi * np.exp(-beta * phi), rtol=1e-9)
 
 
 @settings(max_examples=100, deadline=None)
@@ -25,7 +44,7 @@ def test_fajen_turns_the_velocity_away_from_the_obstacle(x, v, o, gamma, beta):
     a = o - x
     assume(np.linalg.norm(a) > 1e-3 and np.linalg.norm(v) > 1e-3)
     cos = np.dot(a, v) / (np.linalg.norm(a) * np.linalg.norm(v))
-    assume(0.0 < cos < 1.0 - 1e-9)
+    assume(-1.0 + 1e-9 < cos < 1.0 - 1e-9)
     p = fajen(x, v, o, gamma, beta)
     phi = np.arccos(cos)
     scale = max(1.0, gamma * np.linalg.norm(v))

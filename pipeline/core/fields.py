@@ -22,7 +22,9 @@ def _check_dims(x: np.ndarray, xd: np.ndarray | None, o: np.ndarray) -> None:
         raise ValueError(f"need x and xd of shape (..., d) and o of shape (d,), d in (2, 3); got {shapes}")
 
 
-def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, beta: float) -> np.ndarray:
+def fajen(
+    x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, beta: float, *, cutoff: bool = False
+) -> np.ndarray:
     """Fajen-Warren steering field, p = gamma R xd phi exp(-beta phi), eq. (12)-(14).
 
     R turns xd by pi/2 about r = (o - x) x xd (14). Since r is orthogonal to xd,
@@ -32,13 +34,16 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     phi (13) is computed as atan2(|a x xd|, a . xd), with |a x xd|^2 = |a|^2 |xd|^2 - (a . xd)^2
     (Lagrange's identity), which holds in 2-D and 3-D alike and is cheap for small batches.
 
-    The field is exactly zero where
-      * the obstacle is behind the motion, a . xd <= 0 (phi >= pi/2): steering only reacts to what
-        lies ahead, as in the dynamic potential of Park et al. (2008, Humanoids);
-      * r = 0, i.e. xd points straight at (or away from) the obstacle. The turning sense is then
-        undefined and phi exp(-beta phi) -> 0 anyway, so p is continuous there. A consequence to
-        keep in mind: a perfectly straight demonstration aimed at the obstacle gets no steering;
-      * xd = 0 or x = o, where phi is undefined.
+    As printed, (12) acts for every phi in [0, pi], also once the obstacle is behind the motion;
+    the field is then continuous in phi across pi/2. It is exactly zero where
+      * r = 0, i.e. xd points straight at (phi = 0) or straight away from (phi = pi) the obstacle:
+        the turning sense is undefined. At phi = 0, phi exp(-beta phi) -> 0, so p is continuous
+        there; a perfectly straight demonstration aimed at the obstacle gets no steering;
+      * xd = 0 or x = o, where phi is undefined;
+      * with ``cutoff``, the obstacle is behind the motion, a . xd <= 0 (phi >= pi/2): steering
+        then reacts only to what lies ahead, as in the dynamic potential of Park et al. (2008,
+        Humanoids). This is not in eq. (12); at beta = 20/pi it changes p by 0.1 % of its peak,
+        at beta ~ 2 it cuts p from about 45 % of its peak to 0 at pi/2.
 
     Parameters
     ----------
@@ -48,6 +53,8 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
         Strength, >= 0, s.
     beta : float or ndarray, shape (...)
         Angular decay, 1/rad, > 0.
+    cutoff : bool
+        Zero the field for phi >= pi/2 (see above); False is eq. (12) as printed.
 
     Returns
     -------
@@ -59,12 +66,14 @@ def fajen(x: np.ndarray, xd: np.ndarray, obstacle: np.ndarray, gamma: float, bet
     _check_dims(x, xd, o)
     a = o - x
     along = (a * xd).sum(axis=-1)
-    if not (along > 0).any():  # every obstacle behind its motion: nothing to steer
+    if cutoff and not (along > 0).any():  # every obstacle behind its motion: nothing to steer
         return np.zeros(np.broadcast_shapes(x.shape, o.shape))
     speed2 = (xd * xd).sum(axis=-1)
     scale2 = (a * a).sum(axis=-1) * speed2
     across2 = scale2 - along * along
-    active = (along > 0) & (across2 > _PARALLEL**2 * scale2)
+    active = across2 > _PARALLEL**2 * scale2
+    if cutoff:
+        active &= along > 0
     across = np.sqrt(np.where(active, across2, 1.0))
     phi = np.arctan2(across, along)
     gain = np.where(active, gamma * phi * np.exp(-beta * phi) / across, 0.0)

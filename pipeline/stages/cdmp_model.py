@@ -49,6 +49,6 @@ def load(art: Artifact) -> tuple[dmp_core.Dmp, dmp_core.TanhBounds]:
     return model, dmp_core.TanhBounds(art.array("dmp/lower", (n,)), art.array("dmp/upper", (n,)))
 
 
-def fajen_batch(obstacles: np.ndarray, gamma: np.ndarray, beta: np.ndarray):
+def fajen_batch(obstacles: np.ndarray, gamma: np.ndarray, beta: np.ndarray, cutoff: bool):
     """A batched Fajen field: row b sees obstacle b (B, 3) with gamma[b], beta[b]."""
-    return lambda x, xd: fields.fajen(x, xd, obstacles, gamma, beta)
+    return lambda x, xd: fields.fajen(x, xd, obstacles, gamma, beta, cutoff=cutoff)

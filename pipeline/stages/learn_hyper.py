@@ -59,6 +59,7 @@ class Evaluator:
         self.dt, self.damping, self.pinv_damping = spec.dt, spec.damping, spec.pinv_damping
         self.safety = config.obstacle.safety_radius
         self.penalty = learn.penalty
+        self.cutoff = spec.fields.fajen.cutoff
 
     def __call__(self, obstacles: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Costs and minimum obstacle distances (m) of rollouts, each shape (B,)."""
@@ -81,7 +82,7 @@ class Evaluator:
                 self.model,
                 self.bounds,
                 self.robot.fk_jacobian_batch,
-                cdmp_model.fajen_batch(obstacles, gamma, beta),
+                cdmp_model.fajen_batch(obstacles, gamma, beta, self.cutoff),
                 batch=obstacles.shape[0],
                 dt=self.dt,
                 n_steps=self.n_steps,

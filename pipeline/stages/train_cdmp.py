@@ -29,7 +29,7 @@ def coupling_for(name: str, params, obstacle: np.ndarray):
     """The coupling term p(t, q, qd) of one field for the point robot (x = q)."""
     if name == "khatib":
         return lambda t, q, qd: fields_core.khatib(q, obstacle, params.eta, params.rho0)
-    return lambda t, q, qd: fields_core.fajen(q, qd, obstacle, params.gamma, params.beta)
+    return lambda t, q, qd: fields_core.fajen(q, qd, obstacle, params.gamma, params.beta, cutoff=params.cutoff)
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:

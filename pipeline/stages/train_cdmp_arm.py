@@ -61,7 +61,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         )
     (name, params), = spec.fields.items()
     if name == "fajen":
-        field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta)
+        field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta, params.cutoff)
     else:
         field = lambda x, xd: fields.khatib(x, obstacle, params.eta, params.rho0)  # noqa: E731
 
