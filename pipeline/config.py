@@ -290,6 +290,13 @@ class ReportSection(Section):
     dpi: Annotated[int, Field(ge=50, le=600)] = 120
 
 
+class ToyReport(ReportSection):
+    """``setups``: other toy configs (paths relative to this config's folder) whose Table 1 this
+    report shows beside its own. Each is a companion run that `lamic run` brings up to date first."""
+
+    setups: Annotated[list[str], Field(max_length=20)] = []
+
+
 class ArmReport(ReportSection):
     """``seeds``: the run seeds every verdict is computed over. Each seed other than run.seed is a
     companion run of the same config, runs/<name>-seed<k>/, which `lamic run` brings up to date
@@ -325,7 +332,7 @@ class ToyConfig(Experiment):
     demos: ToyDemos
     train_cdmp: TrainCdmp
     evaluate: Evaluate = Evaluate()
-    report: ReportSection = ReportSection()
+    report: ToyReport = ToyReport()
 
     @model_validator(mode="after")
     def _dimensions(self):
