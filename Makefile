@@ -16,8 +16,9 @@ LAMIC  := $(BIN)/lamic
 # config name -> its stages, in order, as stage:artifact
 TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics report:report
 ARM_STAGES := demos:demos fit:gmm fuse:fused train-cdmp:cdmp learn-hyper:crkr control:control evaluate:metrics report:report
-RUNS := toy icub_transport
+RUNS := toy toy_straight icub_transport
 STAGES_toy := $(TOY_STAGES)
+STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
 .PHONY: install test reproduce compare baseline bench clean
@@ -61,8 +62,9 @@ baseline: reproduce
 		$(BIN)/python -m pipeline.baseline reports/$$run/metrics.json reports/baseline/$$run.json || exit $$?; \
 	done
 
+# each run and its companion runs (report.seeds: <run>-seed<k>)
 clean:
-	rm -rf $(foreach run,$(RUNS),runs/$(run) reports/$(run))
+	rm -rf $(foreach run,$(RUNS),runs/$(run) reports/$(run) runs/$(run)-seed* reports/$(run)-seed*)
 
 # Benchmarks (never part of the tests): prints the table BENCHMARKS.md quotes
 bench: $(STAMP)

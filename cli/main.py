@@ -155,11 +155,27 @@ def run_command(
         raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
     with runner.locked(paths):
         for stage in stages.values():
+            if stage.companion_input is not None:
+                _run_companions(cfg, paths, config, force, quiet)
             _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
             if stage.name == until:
                 break
     if not quiet:
         typer.echo(f"reports in {paths.reports}/")
+
+
+def _run_companions(cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool) -> None:
+    """Bring every companion run (other seeds or set-ups, see runner.companions) up to date."""
+    others = runner.companions(cfg)
+    for other in others:
+        other_paths = runner.Paths(paths.root, other.run.name)
+        if not quiet:
+            typer.echo(f"-- companion run {other.run.name}")
+        with runner.locked(other_paths):
+            for stage in runner.pipeline_for(other).values():
+                _run_stale(stage, other, other_paths, Path(other.source), force, quiet, "fresh, skipped")
+    if not quiet and others:
+        typer.echo(f"-- run {cfg.run.name}")
 
 
 @app.command("compare")

@@ -315,10 +315,16 @@ class Experiment(Section):
     """Base of a whole experiment config; ``source`` is the file it was read from."""
 
     _source: str = PrivateAttr("")
+    _overrides: tuple[str, ...] = PrivateAttr(())
 
     @property
     def source(self) -> str:
         return self._source
+
+    @property
+    def overrides(self) -> tuple[str, ...]:
+        """The ``--set`` overrides it was loaded with, in order."""
+        return self._overrides
 
 
 class ToyConfig(Experiment):
@@ -608,6 +614,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
     except ValidationError as err:
         raise LamicError(_describe(err, str(path))) from None
     config._source = str(path)
+    config._overrides = tuple(overrides or [])
     return config
 
 

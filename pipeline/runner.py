@@ -20,7 +20,7 @@ import numpy as np
 
 from pipeline import __version__, artifacts
 from pipeline.artifacts import Artifact
-from pipeline.config import PATH_KEYS, Config, section_dump
+from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
 from pipeline.stages import PIPELINES, Stage, StageResult
 
@@ -73,6 +73,40 @@ def external_files(stage: Stage, config: Config) -> dict[str, Path]:
             if value:
                 files[f"{section}.{key}"] = Path(value)
     return files
+
+
+COMPANION = "companion:"
+
+
+def companions(config: Config) -> list[Config]:
+    """The runs whose results this run's report shows beside its own, as loaded configs.
+
+    * An arm config's ``report.seeds``: every seed k other than run.seed is the same config and
+      overrides with run.seed = k, run.name = <name>-seed<k>.
+    * A toy config's ``report.setups``: each named config file (relative to this one's folder).
+
+    A companion has no companions of its own.
+    """
+    if config.kind == "arm":
+        return [
+            load_config(config.source, [*config.overrides, f"run.seed={k}", f"run.name={config.run.name}-seed{k}", "report.seeds=[]"])
+            for k in config.report.seeds
+            if k != config.run.seed
+        ]
+    folder = Path(config.source).parent
+    return [load_config(folder / name, ["report.setups=[]"]) for name in config.report.setups]
+
+
+def _companion_statuses(stage: Stage, config: Config, paths: Paths) -> dict[str, Status]:
+    """The status of each companion's ``stage.companion_input``, by companion run name."""
+    if stage.companion_input is None:
+        return {}
+    out = {}
+    for other in companions(config):
+        if other.run.name == config.run.name:
+            raise LamicError(f"{config.source}: report.setups: {other.source} has this run's name {other.run.name!r}")
+        out[other.run.name] = statuses(other, Paths(paths.root, other.run.name))[stage.companion_input]
+    return out
 
 
 def _file_hash(path: Path) -> str | None:
@@ -128,6 +162,14 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     for path in external_files(stage, config).values():
         if recorded.get(str(path)) != _file_hash(path):
             return stale(f"input file {path} changed or is missing")
+    companion = _companion_statuses(stage, config, paths)
+    for name, status in companion.items():
+        if not status.fresh:
+            return stale(f"companion run {name}: {status.stage} is {status.state}")
+        if recorded.get(COMPANION + name) != status.content:
+            return stale(f"companion run {name}: {status.stage} changed since this stage ran")
+    if any(key.startswith(COMPANION) and key.removeprefix(COMPANION) not in companion for key in recorded):
+        return stale("its companion runs changed")
     for rel, digest in art.files.items():
         target = paths.root / rel
         if not target.exists():
@@ -217,6 +259,15 @@ def execute(
             state = "cannot be read" if path.exists() else "does not exist"
             raise LamicError(f"{config.source}: {key}: {path} {state}")
         recorded[str(path)] = digest
+    for name, status in _companion_statuses(stage, config, paths).items():
+        if not status.fresh:
+            raise StageOrderError(
+                f"stage {stage.name} needs companion run {name}, whose {status.stage} is {status.state} "
+                f"({status.reason}); run `lamic run --config {config_file}` first, which runs it"
+            )
+        other = paths.output(pipeline_for(config)[status.stage]).name
+        inputs[COMPANION + name] = Artifact(Paths(paths.root, name).runs / other, status.stage)
+        recorded[COMPANION + name] = status.content
     rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
     result: StageResult = stage.run(config, inputs, rng, paths.reports)
     files = {}

@@ -16,16 +16,20 @@ from cli.main import app
 
 REPO = Path(__file__).resolve().parents[1]
 LAMIC = [sys.executable, "-m", "cli"]
-# learn-hyper at a test's size: the paper's sizes are for `make reproduce`
+# learn-hyper at a test's size, and no companion seed runs: the paper's sizes are for `make reproduce`
 SMALL = [*("--set", "learn_hyper.runs=2"), *("--set", "learn_hyper.initial=5"),
-         *("--set", "learn_hyper.trials=10"), *("--set", "learn_hyper.heldout=4")]
+         *("--set", "learn_hyper.trials=10"), *("--set", "learn_hyper.heldout=4"),
+         *("--set", "learn_hyper.landscape=6"), *("--set", "report.seeds=[]")]
+TOY_CONFIGS = ("toy.yaml", "toy_straight.yaml")  # the shipped toy config names the other as a set-up
 
 
 @pytest.fixture
 def workdir(tmp_path, monkeypatch) -> Path:
-    """A temporary working directory holding configs/toy.yaml; runs/ and reports/ go there."""
+    """A temporary working directory holding the shipped toy configs; runs/ and reports/ go there."""
     (tmp_path / "configs").mkdir()
-    shutil.copy(REPO / "configs" / "toy.yaml", tmp_path / "configs" / "toy.yaml")
+    for name in TOY_CONFIGS:
+        if (REPO / "configs" / name).exists():
+            shutil.copy(REPO / "configs" / name, tmp_path / "configs" / name)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
@@ -34,7 +38,9 @@ def run_shipped(root: Path, config: str, *args: str) -> Path:
     """Copy the shipped ``config`` (e.g. "configs/toy.yaml") into ``root`` and run all its stages
     there with the extra CLI ``args``; return ``root``."""
     (root / "configs").mkdir(parents=True, exist_ok=True)
-    shutil.copy(REPO / config, root / config)
+    for name in {Path(config).name, *TOY_CONFIGS}:
+        if (REPO / "configs" / name).exists():
+            shutil.copy(REPO / "configs" / name, root / "configs" / name)
     cwd = os.getcwd()
     os.chdir(root)
     try:

@@ -50,9 +50,9 @@ def test_a_seed_change_on_the_toy_reruns_demos_only(tmp_path, monkeypatch):
     (tmp_path / "configs").mkdir()
     shutil.copy(REPO / "configs" / "toy.yaml", tmp_path / "configs")
     monkeypatch.chdir(tmp_path)
-    assert lamic("run", "-c", "configs/toy.yaml", "-q").exit_code == 0
+    assert lamic("run", "-c", "configs/toy.yaml", "-q", "--set", "report.setups=[]").exit_code == 0
     before = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}
-    result = lamic("run", "-c", "configs/toy.yaml", "--set", "run.seed=7")
+    result = lamic("run", "-c", "configs/toy.yaml", "--set", "report.setups=[]", "--set", "run.seed=7")
     # the toy's one demonstration draws nothing: demos reruns, its content is unchanged, nothing else runs
     assert "demos        wrote" in result.stdout and result.stdout.count("fresh, skipped") == 3
     after = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}

@@ -51,6 +51,10 @@ class Stage:
         only when the stage runs, so that `lamic status` need not load matplotlib.
     reads, writes : str
         One line each for the help text.
+    companion_input : str or None
+        For a stage that also reads companion runs (runner.companions: other seeds or set-ups of
+        the same experiment), the stage of theirs whose artifact it reads. It gets them in its
+        inputs as ``"companion:<run name>"``.
     """
 
     name: str
@@ -61,6 +65,7 @@ class Stage:
     module: str
     reads: str
     writes: str
+    companion_input: str | None = None
 
     def run(self, config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
         fn: StageFn = importlib.import_module(f"pipeline.stages.{self.module}").run
