@@ -44,8 +44,9 @@ TOY = (
         inputs=("demos", "train-cdmp", "evaluate"),
         stochastic=False,
         module="report",
-        reads="demos.h5, cdmp.h5, metrics.h5 and the report section",
+        reads="demos.h5, cdmp.h5, metrics.h5, the report section and the metrics.h5 of each report.setups run",
         writes="reports/<run>/report.md, report.html, table1.csv, table1.md, fig4_toy.png",
+        companion_input="evaluate",
     ),
 )
 
@@ -119,9 +120,10 @@ ARM = (
         inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate"),
         stochastic=False,
         module="report_arm",
-        reads="every artifact and the report and obstacle sections",
+        reads="every artifact, the report and obstacle sections and the metrics.h5 of each report.seeds run",
         writes="reports/<run>/report.md, report.html, fig5_gmm.png, fused_joints.png, fig7_cartesian.png, "
         "fig8_learning.png, joints.png, gains.png",
+        companion_input="evaluate",
     ),
 )
 
