@@ -150,47 +150,101 @@ def run_command(
     """Run the config's stages in order, skipping those that are fresh. Reads the config; writes
     every stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
     cfg, paths = _setup(config, set_)
+    _run_pipeline(cfg, paths, config, force, quiet, until)
+    if not quiet:
+        typer.echo(f"reports in {paths.reports}/")
+
+
+def _run_pipeline(cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, until: str | None = None) -> None:
+    """Run a config's stale stages in order (up to ``until``), its companion runs before the stage
+    that reads them."""
     stages = runner.pipeline_for(cfg)
     if until is not None and until not in stages:
         raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
     with runner.locked(paths):
         for stage in stages.values():
             if stage.companion_input is not None:
-                _run_companions(cfg, paths, config, force, quiet)
+                others = runner.companions(cfg)
+                for other in others:
+                    if not quiet:
+                        typer.echo(f"-- companion run {other.run.name}")
+                    _run_pipeline(other, runner.Paths(paths.root, other.run.name), Path(other.source), force, quiet)
+                if others and not quiet:
+                    typer.echo(f"-- run {cfg.run.name}")
             _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
             if stage.name == until:
                 break
-    if not quiet:
-        typer.echo(f"reports in {paths.reports}/")
 
 
-def _run_companions(cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool) -> None:
-    """Bring every companion run (other seeds or set-ups, see runner.companions) up to date."""
-    others = runner.companions(cfg)
-    for other in others:
-        other_paths = runner.Paths(paths.root, other.run.name)
-        if not quiet:
-            typer.echo(f"-- companion run {other.run.name}")
-        with runner.locked(other_paths):
-            for stage in runner.pipeline_for(other).values():
-                _run_stale(stage, other, other_paths, Path(other.source), force, quiet, "fresh, skipped")
-    if not quiet and others:
-        typer.echo(f"-- run {cfg.run.name}")
+def _seed_list(text: str) -> list[int]:
+    """'0-4' or '0,2,7' (or a mix) -> seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        low, dash, high = part.strip().partition("-")
+        if not low.isdigit() or (dash and not high.isdigit()):
+            raise LamicError(f"--seeds {text!r}: expected seeds such as 0-4 or 0,2,7")
+        seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
+    if len(set(seeds)) != len(seeds) or not 2 <= len(seeds) <= 100:
+        raise LamicError(f"--seeds {text!r}: expected 2 to 100 distinct seeds")
+    return seeds
+
+
+@app.command("baseline")
+@_guarded
+def baseline_command(
+    configs: Annotated[list[Path], typer.Option("--config", "-c", help="A config to baseline; repeat for several.")],
+    seeds: Annotated[str, typer.Option("--seeds", help="The seeds, e.g. 0-4 or 0,2,7.")] = "0-4",
+    out: Annotated[Path, typer.Option("--out", help="Folder of the baseline files.")] = Path("reports/baseline"),
+    set_: SetOption = None,
+    quiet: QuietOption = False,
+):
+    """Run each config under every seed (runs <name>-seed<k>, the config's own seed as <name>)
+    and write <out>/<name>.json: per metric the mean, std and n over the seeds, the better
+    direction and the tolerance `lamic compare` judges by (the rule is in pipeline.baseline)."""
+    from pipeline import artifacts, baseline
+
+    chosen = _seed_list(seeds)
+    for config in configs:
+        base, _ = _setup(config, set_)
+        samples = {}
+        for seed in chosen:
+            cfg = runner.seed_variant(base, seed)
+            paths = runner.Paths(Path("."), cfg.run.name)
+            if not quiet:
+                typer.echo(f"-- {cfg.run.name} (seed {seed})")
+            _run_pipeline(cfg, paths, Path(cfg.source), False, quiet)
+            samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
+        params = artifacts.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
+        document = baseline.document(samples, [str(config)], params)
+        target = out / f"{base.run.name}.json"
+        artifacts.write_file_atomic(target, (json.dumps(document, indent=2, sort_keys=True) + "\n").encode())
+        typer.echo(f"wrote {target}: {len(document['metrics'])} metrics over seeds {seeds}")
 
 
 @app.command("compare")
 @_guarded
 def compare_command(
-    new: Annotated[Path, typer.Argument(help="Metrics to check: a run's metrics.json.")],
-    baseline: Annotated[Path, typer.Argument(help="Baseline: {metrics: ..., tolerances: ...}, e.g. reports/baseline/toy.json.")],
+    files: Annotated[
+        list[Path],
+        typer.Argument(help="NEW BASELINE (a run's metrics.json and a baseline from `make baseline`), or three or more metrics files."),
+    ],
 ):
-    """Compare metrics with a baseline within tolerances; print metric, baseline, new, delta and
-    verdict. Exits 1 on a regression, 2 on unreadable input. Reads both files; writes nothing."""
-    rows = compare.compare(new, baseline)
+    """Compare a run's metrics with a baseline: metric, new, baseline, Δ, Δ %, tolerance and a
+    verdict of better, worse, within or changed; exits 1 if a gated metric is worse beyond its
+    tolerance or missing. With three or more files, show them side by side. Both list the config
+    keys that differ. Reads the files (and their runs' artifacts for the params); writes nothing."""
+    if len(files) < 2:
+        raise LamicError("compare needs NEW BASELINE, or three or more metrics files")
+    if len(files) > 2:
+        typer.echo(compare.side_by_side(files))
+        typer.echo(compare.params_diff(files))
+        return
+    rows = compare.compare(*files)
     typer.echo(compare.format_rows(rows))
+    typer.echo(compare.params_diff(files))
     failed = [r.metric for r in rows if r.failed]
     if failed:
-        typer.echo(f"lamic: {len(failed)} metric(s) out of tolerance: {', '.join(failed)}", err=True)
+        typer.echo(f"lamic: {len(failed)} metric(s) worse than the baseline allows or missing: {', '.join(failed)}", err=True)
         raise typer.Exit(1)
 
 

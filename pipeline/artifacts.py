@@ -227,6 +227,20 @@ class Artifact:
             f.visititems(visit)
         return _content_hash(self.attrs, arrays)
 
+    def dataset_names(self) -> list[str]:
+        """Every dataset's slash-separated name, sorted."""
+        names: list[str] = []
+        with h5py.File(self.path, "r") as f:
+            f.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
+        return sorted(names)
+
+    def units(self, name: str) -> str:
+        """The unit attribute of dataset ``name``."""
+        with h5py.File(self.path, "r") as f:
+            if name not in f:
+                raise LamicError(f"{self.path}: dataset {name!r} is missing; rerun stage {self.stage}")
+            return str(_plain(f[name].attrs.get("units", "")))
+
     def array(self, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
         """Read dataset ``name`` and check its shape; None in ``shape`` matches any length."""
         try:
@@ -252,3 +266,16 @@ def _plain(value):
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def artifact_configs(folder: Path) -> dict:
+    """The config sections every complete artifact in a run folder was computed with, merged."""
+    merged: dict = {}
+    for path in sorted(Path(folder).glob("*.h5")):
+        try:
+            with h5py.File(path, "r") as f:
+                if f.attrs.get("complete", False):
+                    merged.update(json.loads(_plain(f.attrs["config"])))
+        except (OSError, KeyError, ValueError, TypeError):
+            continue  # a damaged artifact says nothing about parameters
+    return merged

@@ -23,6 +23,7 @@ from pipeline.artifacts import Artifact
 from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
 from pipeline.stages import PIPELINES, Stage, StageResult
+from pipeline.stages.base import COMPANION
 
 
 @dataclass(frozen=True)
@@ -75,9 +76,6 @@ def external_files(stage: Stage, config: Config) -> dict[str, Path]:
     return files
 
 
-COMPANION = "companion:"
-
-
 def companions(config: Config) -> list[Config]:
     """The runs whose results this run's report shows beside its own, as loaded configs.
 
@@ -88,13 +86,18 @@ def companions(config: Config) -> list[Config]:
     A companion has no companions of its own.
     """
     if config.kind == "arm":
-        return [
-            load_config(config.source, [*config.overrides, f"run.seed={k}", f"run.name={config.run.name}-seed{k}", "report.seeds=[]"])
-            for k in config.report.seeds
-            if k != config.run.seed
-        ]
+        return [seed_variant(config, k) for k in config.report.seeds if k != config.run.seed]
     folder = Path(config.source).parent
     return [load_config(folder / name, ["report.setups=[]"]) for name in config.report.setups]
+
+
+def seed_variant(config: Config, seed: int) -> Config:
+    """The same experiment under another seed, as run <name>-seed<k>, without companions; the
+    config itself for its own seed."""
+    if seed == config.run.seed:
+        return config
+    alone = "report.seeds=[]" if config.kind == "arm" else "report.setups=[]"
+    return load_config(config.source, [*config.overrides, f"run.seed={seed}", f"run.name={config.run.name}-seed{seed}", alone])
 
 
 def _companion_statuses(stage: Stage, config: Config, paths: Paths) -> dict[str, Status]:

@@ -14,6 +14,10 @@ from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 
 
+# Prefix of a companion run's artifact among a stage's inputs: "companion:<run name>".
+COMPANION = "companion:"
+
+
 @dataclass
 class StageResult:
     """A stage's output: datasets and attributes for its artifact, report files by name, and for

@@ -11,10 +11,17 @@ The executed end-effector path (control) is compared, time-indexed, with the dem
 * ``tracking_rmse`` (rad): executed q against the reference; ``goal_error`` (m): executed final
   hand position against the demonstrated one;
 * ``learned_gamma``, ``learned_beta``, ``final_cost_mean``, ``final_cost_std`` from learn-hyper;
-* ``push_spearman``: rank correlation between a push's deviation and the demonstrations'
-  variance at its time (control).
+* the statistics of both readings of minimal intervention control (control) and of what
+  learn-hyper learned (regret, held-out shares, saturated share), see their stages.
 
-Written to runs/<run>/metrics.h5 and, as flat JSON, reports/<run>/metrics.json.
+The verdicts of the paper's claims (pipeline.verdicts) on this run are gathered here: those
+control and learn-hyper judged, and the executed motion's own (the safety radius kept, no joint
+limit violated, the fused trajectory meeting both spaces' constraints). A run whose executed hand
+enters the safety radius is flagged.
+
+Written to runs/<run>/metrics.h5 (metrics/<name> datasets, the attrs ``verdicts`` and ``flags`` as
+JSON) and to reports/<run>/metrics.json: {"metrics": {name: number}, "verdicts": [row], "flags":
+[text]}, where `lamic compare` reads "metrics".
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import verdicts
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.core.metrics import min_distance, procrustes_distance, rmse
@@ -35,6 +43,7 @@ UNITS = {
     "rmse": "m",
     "min_obstacle_distance": "m",
     "min_obstacle_distance_without_field": "m",
+    "executed_clearance": "m",
     "joint_limit_violations": "1",
     "min_joint_limit_margin": "rad",
     "tracking_rmse": "rad",
@@ -43,12 +52,17 @@ UNITS = {
     "learned_beta": "1/rad",
     "final_cost_mean": "1",
     "final_cost_std": "1",
-    "push_spearman": "1",
 }
 
 
+def upstream_json(art: Artifact, key: str, default):
+    """A JSON attribute an upstream stage wrote (its ``metrics`` or ``verdicts``)."""
+    text = art.attrs.get(key)
+    return default if text is None else json.loads(text)
+
+
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
-    cdmp, crkr, control = inputs["train-cdmp"], inputs["learn-hyper"], inputs["control"]
+    cdmp, crkr, control, fused = inputs["train-cdmp"], inputs["learn-hyper"], inputs["control"], inputs["fuse"]
     robot = make_robot(config)
     n = robot.n_joints
     t = control.array("t", (None,))
@@ -56,13 +70,16 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     states = control.array("states", (t.shape[0], 2 * n))
     demonstrated = cdmp.array("reference/x", (t.shape[0], 3))
     obstacle = np.asarray(config.obstacle.position, dtype=float)
+    safety = config.obstacle.safety_radius
     q = states[:, :n]
     margin = np.minimum(q - robot.limits.lower, robot.limits.upper - q)
+    closest = min_distance(executed, obstacle)[0]
     metrics = {
         "procrustes": procrustes_distance(executed, demonstrated),
         "rmse": rmse(executed, demonstrated),
-        "min_obstacle_distance": min_distance(executed, obstacle)[0],
+        "min_obstacle_distance": closest,
         "min_obstacle_distance_without_field": float(cdmp.array("rollouts/none/min_distance", ())),
+        "executed_clearance": closest - safety,
         "joint_limit_violations": int(np.sum(margin < 0)),
         "min_joint_limit_margin": float(margin.min()),
         "tracking_rmse": float(control.attrs["tracking_rmse"]),
@@ -71,15 +88,48 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "learned_beta": float(crkr.attrs["learned_beta"]),
         "final_cost_mean": float(crkr.attrs["final_cost_mean"]),
         "final_cost_std": float(crkr.attrs["final_cost_std"]),
-        "push_spearman": float(control.attrs["push_spearman"]),
     }
-    text = json.dumps(metrics, indent=2, sort_keys=True) + "\n"
+    units = dict(UNITS)
+    for art in (control, crkr):
+        for key, (value, unit) in upstream_json(art, "metrics", {}).items():
+            metrics[key], units[key] = value, unit
+    fusion_error = float(fused.attrs["cartesian_error_max_mm"]) / 1e3
+    rows = [
+        verdicts.judge(
+            "the fused trajectory meets both spaces' constraints (§3.1)",
+            "largest distance of FK(fused mean) from the Cartesian GMR mean",
+            fusion_error, "<=", verdicts.FUSION_ERROR_SHARE * safety, t.shape[0], unit="m",
+        ),
+        verdicts.judge(
+            "no joint leaves its limits during avoidance (§4.2)",
+            "samples x joints of the executed q outside the URDF limits",
+            metrics["joint_limit_violations"], "==", 0, q.size,
+        ),
+        verdicts.judge(
+            "the field bypasses the obstacle (§4.2)",
+            "closest approach of the executed hand to the obstacle",
+            closest, ">=", safety, t.shape[0], unit="m",
+        ),
+    ]
+    table = [row.to_json() for row in rows]
+    for art in (crkr, control):
+        table += upstream_json(art, "verdicts", [])
+    flags = []
+    if closest < safety:
+        flags.append(
+            f"the executed hand enters the safety radius: it passes {1e3 * closest:.1f} mm from the obstacle, "
+            f"{1e3 * (safety - closest):.1f} mm inside the {1e3 * safety:g} mm radius"
+        )
+    text = json.dumps({"metrics": metrics, "verdicts": table, "flags": flags}, indent=2, sort_keys=True) + "\n"
     return StageResult(
-        datasets={f"metrics/{k}": Data(np.float64(v), UNITS[k]) for k, v in metrics.items()},
+        datasets={f"metrics/{k}": Data(np.float64(v), units[k]) for k, v in metrics.items()},
+        attrs={"verdicts": json.dumps(table), "flags": json.dumps(flags)},
         files={"metrics.json": text.encode()},
+        warnings=flags,
         summary=(
             f"Procrustes {metrics['procrustes']:.3f}, RMSE {metrics['rmse']:.4f} m, closest approach "
-            f"{metrics['min_obstacle_distance']:.3f} m (without the field {metrics['min_obstacle_distance_without_field']:.3f} m), "
-            f"{metrics['joint_limit_violations']} joint-limit violations, tracking RMSE {metrics['tracking_rmse']:.2e} rad"
+            f"{closest:.3f} m (without the field {metrics['min_obstacle_distance_without_field']:.3f} m), "
+            f"{metrics['joint_limit_violations']} joint-limit violations, tracking RMSE {metrics['tracking_rmse']:.2e} rad; "
+            f"{sum(v['verdict'] == verdicts.HOLDS for v in table)} of {len(table)} claims hold"
         ),
     )

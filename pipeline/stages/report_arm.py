@@ -13,14 +13,25 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import verdicts
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
+from pipeline.errors import LamicError
 from pipeline.report import arm, document
 from pipeline.report.paper import ARM
 from pipeline.robots import make_robot
-from pipeline.stages.base import StageResult
-from pipeline.stages.evaluate_arm import UNITS
+from pipeline.stages.base import COMPANION, StageResult
 from pipeline.stages.fuse import load_gmm
+
+
+CAPTIONS = {
+    "fig5_gmm.png": "Figure 5: GMM of the demonstrations in Cartesian and joint space.",
+    "fused_joints.png": "The fused joint trajectory with ±2σ and the joint limits.",
+    "fig7_cartesian.png": "Figure 7: the hand's path with and without the obstacle.",
+    "fig8_learning.png": "Figure 8: CrKR learning curves.",
+    "joints.png": "Each joint with its limits, with and without the obstacle.",
+    "gains.png": "Impedance over time, and deviation after a push against the demonstrations' variance.",
+}
 
 
 def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
@@ -84,65 +95,83 @@ def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
     }
 
 
-def claims(config: Config, metrics: dict, inputs: dict[str, Artifact]) -> list[str]:
-    """One sentence per claim of the paper's §4.2, judged on this run."""
-    fused, crkr = inputs["fuse"], inputs["learn-hyper"]
-    safety = config.obstacle.safety_radius
-    probe = crkr.array("curves/greedy_cost", (None, None)).mean(axis=0)
-    violations = int(metrics["joint_limit_violations"])
-    return [
-        f"The fused trajectory satisfies both constraints (§3.1): FK of the fused mean lies "
-        f"{fused.attrs['cartesian_error_mean_mm']:.2f} mm (mean) and {fused.attrs['cartesian_error_max_mm']:.2f} mm "
-        "(max) from the Cartesian GMR mean.",
-        f"No joint violates its limits during obstacle avoidance: {'holds' if violations == 0 else 'does not hold'} "
-        f"({violations} violations; smallest margin {metrics['min_joint_limit_margin']:.4f} rad).",
-        f"The Fajen field bypasses the obstacle: the executed hand passes {metrics['min_obstacle_distance']:.3f} m "
-        f"from it, against {metrics['min_obstacle_distance_without_field']:.3f} m without the field; the "
-        f"{safety:g} m safety radius is {'kept' if metrics['min_obstacle_distance'] >= safety - 1e-4 else 'not kept'}.",
-        f"CrKR learns gamma = {ARM['learned_gamma']:g}, beta = {ARM['learned_beta']:g} for the paper's obstacle: not "
-        f"reproduced in value; here gamma = {metrics['learned_gamma']:.4g}, beta = {metrics['learned_beta']:.3g} "
-        "(mean over runs). eq. (23) adds p beside tau^2 xi'', so gamma's scale depends on the movement's "
-        "duration and units, which the paper does not give.",
-        f"Learning lowers the cost (Figure 8): {'holds' if probe[-1] < probe[0] else 'does not hold'}; the greedy "
-        f"policy's cost at the paper's obstacle goes from {probe[0]:.3f} to {probe[-1]:.3f} "
-        f"(final {metrics['final_cost_mean']:.3f} ± {metrics['final_cost_std']:.3f} over runs).",
-        f"Minimal intervention control is compliant where the demonstrations vary: "
-        f"{'holds' if metrics['push_spearman'] > 0 else 'does not hold'}; the rank correlation between a push's "
-        f"deviation and the demonstrations' variance at its time is {metrics['push_spearman']:+.2f}. With the "
-        f"paper's R = {config.control.control_weight:g} I the demonstrations' precisions dwarf R, the damping "
-        "saturates near 1/dt and absorbs a push alike everywhere (gains.png), and the velocity precision is "
-        "highest where the demonstrations are at rest, which holds position errors there longest.",
-    ]
+# The per-seed table's columns: metric name in metrics.h5, header.
+SEED_COLUMNS = (
+    ("final_cost_mean", "greedy cost"),
+    ("regret_mean", "regret"),
+    ("min_obstacle_distance", "executed closest approach (m)"),
+    ("heldout_needy_safe_share", "held-out safe share (needing avoidance)"),
+    ("mic_position_ratio", "MIC position: median ratio"),
+    ("mic_position_share", "MIC position: share"),
+    ("mic_position_spearman", "MIC position: Spearman"),
+    ("mic_full_ratio", "MIC full: median ratio"),
+    ("mic_full_share", "MIC full: share"),
+    ("mic_full_spearman", "MIC full: Spearman"),
+)
+
+
+def seed_runs(config: Config, inputs: dict[str, Artifact]) -> dict[int, Artifact]:
+    """The evaluate artifact of this run and of each companion seed run, by seed, in seed order."""
+    runs = {config.run.seed: inputs["evaluate"]}
+    for key, art in inputs.items():
+        if key.startswith(COMPANION):
+            runs[int(art.attrs["seed"])] = art
+    return dict(sorted(runs.items()))
+
+
+def seed_tables(runs: dict[int, Artifact]) -> tuple[list[str], list[list[str]], list[verdicts.Verdict]]:
+    """The per-seed table (header, rows) and each claim judged over the seeds."""
+    def value(art: Artifact, key: str) -> str:
+        try:
+            return f"{float(art.array(f'metrics/{key}', ())):.4g}"
+        except LamicError:
+            return "—"
+
+    header = ["seed", *(title for _, title in SEED_COLUMNS)]
+    rows = [[str(seed), *(value(art, key) for key, _ in SEED_COLUMNS)] for seed, art in runs.items()]
+    per_claim: dict[tuple[str, str], list[verdicts.Verdict]] = {}
+    for art in runs.values():
+        for data in json.loads(art.attrs.get("verdicts", "[]")):
+            row = verdicts.from_json(data)
+            per_claim.setdefault((row.claim, row.statistic), []).append(row)
+    return header, rows, [verdicts.over_seeds(group) for group in per_claim.values()]
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
     evaluated = inputs["evaluate"]
-    metrics = {key: float(evaluated.array(f"metrics/{key}", ())) for key in UNITS}
+    names = [name.removeprefix("metrics/") for name in evaluated.dataset_names() if name.startswith("metrics/")]
+    metrics = {key: float(evaluated.array(f"metrics/{key}", ())) for key in names}
+    units = {key: evaluated.units(f"metrics/{key}") for key in names}
+    own = [verdicts.from_json(v) for v in json.loads(evaluated.attrs["verdicts"])]
+    flags = json.loads(evaluated.attrs["flags"])
     figures = _figures(config, inputs)
-    rows = [
-        [key, f"{value:.6g}", UNITS[key], f"{ARM[key]:g}" if key in ARM else "—"] for key, value in metrics.items()
-    ]
-    captions = {
-        "fig5_gmm.png": "Figure 5: GMM of the demonstrations in Cartesian and joint space.",
-        "fused_joints.png": "The fused joint trajectory with ±2σ and the joint limits.",
-        "fig7_cartesian.png": "Figure 7: the hand's path with and without the obstacle.",
-        "fig8_learning.png": "Figure 8: CrKR learning curves.",
-        "joints.png": "Each joint with its limits, with and without the obstacle.",
-        "gains.png": "Impedance over time, and deviation after a push against the demonstrations' variance.",
-    }
+    rows = [[key, f"{value:.6g}", units[key], f"{ARM[key]:g}" if key in ARM else "—"] for key, value in metrics.items()]
+    runs = seed_runs(config, inputs)
+    seed_header, seed_rows, over = seed_tables(runs)
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
+        *[("p", f"FLAG: {flag}.") for flag in flags],
         ("p", f"Arm experiment (Duan et al. 2020, §4.2) from {config.source}, seed {config.run.seed}."),
+        ("h", "The paper's claims on this run"),
+        ("table", verdicts.HEADER, [v.row() for v in own]),
+        ("h", f"Over {len(runs)} seed{'s' * (len(runs) > 1)}"),
+        ("p", f"Each seed redraws the demonstrations, the GMM initialisation and learning. A claim holds over "
+              f"the seeds when it holds on at least {100 * verdicts.SEED_SHARE:.0f} % of them."),
+        ("table", seed_header, seed_rows),
+        ("table", verdicts.HEADER, [v.row() for v in over]),
         ("h", "Metrics"),
         ("table", ["metric", "this run", "unit", "paper"], rows),
-        ("h", "The paper's claims"),
-        ("list", claims(config, metrics, inputs)),
         ("h", "Figures"),
-        *[("figure", name, captions[name], data) for name, data in figures.items()],
+        *[("figure", name, CAPTIONS[name], data) for name, data in figures.items()],
     ]
     files = {
         **figures,
         "report.md": document.markdown(blocks).encode(),
         "report.html": document.html_page(f"lamic report: {config.run.name}", blocks).encode(),
     }
-    return StageResult(datasets={f"metrics/{k}": Data(np.float64(v), UNITS[k]) for k, v in metrics.items()}, files=files)
+    over_json = json.dumps([v.to_json() for v in over])
+    return StageResult(
+        datasets={f"metrics/{k}": Data(np.float64(v), units[k]) for k, v in metrics.items()},
+        attrs={"seeds": json.dumps(list(runs)), "verdicts_over_seeds": over_json},
+        files=files,
+    )
