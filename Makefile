@@ -21,7 +21,7 @@ STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce compare baseline bench clean
+.PHONY: install test reproduce compare baseline gate bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -56,11 +56,15 @@ compare: reproduce
 		echo "== $$run"; $(LAMIC) compare reports/$$run/metrics.json reports/baseline/$$run.json || exit $$?; \
 	done
 
-# Refresh the baselines from the current reports (then review and commit them)
-baseline: reproduce
-	@for run in $(RUNS); do \
-		$(BIN)/python -m pipeline.baseline reports/$$run/metrics.json reports/baseline/$$run.json || exit $$?; \
-	done
+# The baselines: every shipped config under SEEDS, per metric its mean, std and tolerance
+# (pipeline/baseline.py states the rule). Review and commit reports/baseline/ afterwards.
+SEEDS ?= 0-4
+baseline: $(STAMP)
+	$(LAMIC) baseline $(foreach run,$(RUNS),--config configs/$(run).yaml) --seeds $(SEEDS)
+
+# The gate's two powers: an unseen seed passes compare, planted regressions fail it (minutes)
+gate: $(STAMP)
+	$(BIN)/python -m pytest -q -m gate
 
 # each run and its companion runs (report.seeds: <run>-seed<k>)
 clean:
