@@ -1,6 +1,7 @@
-# The paper's transportation task on the iCub right arm (Duan et al. 2020, §4.2), as far as it is
-# built: five demonstrations, GMMs in Cartesian and joint space, the fused trajectory, the
-# constrained DMP with the Fajen field, and CrKR learning of the field's hyperparameters.
+# The paper's transportation task on the iCub right arm (Duan et al. 2020, §4.2): five
+# demonstrations, GMMs in Cartesian and joint space, the fused trajectory, the constrained DMP with
+# the Fajen field, CrKR learning of the field's hyperparameters, minimal intervention control in
+# two readings, the metrics and the report, with every verdict over five seeds.
 # Every value the paper does not give is a choice made here, and says why. Units: m, s, rad.
 
 run:
@@ -83,7 +84,54 @@ learn_hyper:
   beta_range: [0.5, 10.0]      # choice: the initial samples' beta, log-uniform
   exploration: 0.3       # choice: noise std in log units per unit of CrKR sigma(s)
   penalty: 20.0          # choice: cost per unit of relative safety-radius shortfall (see README)
+  # choice: m; the penalty starts at safety_radius + margin, so that the optimum keeps clear of the
+  # radius instead of sitting on it. 1 cm is the scale of what lies between the learned path and the
+  # hand: FK of the fused joints strays up to 7.4 mm from the Cartesian GMR mean (fuse), the CDMP
+  # reproduces the fused joints within 4e-3 rad (~2 mm at the hand), and the tracking controller
+  # adds its own error; it is 20 % of the radius (verdicts.FUSION_ERROR_SHARE). learn-hyper rescores
+  # its landscape at 0, 0.5, 1 and 2 cm (crkr.h5 landscape/margin/*) to show what the choice moves.
+  margin: 0.01
+  landscape: 40          # the issue's minimum: a 40 x 40 log grid of (gamma, beta) at the paper's obstacle
   heldout: 50            # choice: greedy rollouts at held-out obstacles per run
+
+# Minimal intervention control (26)-(31), run in both readings of the precision on the same
+# reference; the report shows both. The scale of R is R / (median(Q) dt^2), median over the
+# positive eigenvalues of every Q_t: << 1 is dead-beat (any error is cancelled within a step or
+# two, whatever the variance), >> 1 lazy (the commands' cost outweighs the tracking). Measured on
+# the shipped run (seed 0): median(Q) dt^2 = 22 for the full reading, 9.6 for the position one.
+control:
+  # the reading whose motion is executed and scored by evaluate. Both are computed and reported.
+  # Choice: position. The full reading (eq. 26 as printed) has a closed loop that amplifies a
+  # disturbance at every step (spectral radius 1.054, |Phi(T, 0)| = 30 over the movement): its
+  # q-qd cross-covariance rewards drifting along the demonstrations' correlation. The position
+  # reading's loop is stable (0.94). A stability argument, not a verdict: both track the
+  # reference alike when nothing pushes them.
+  precision: position
+  horizon: 10            # choice: m = 10 steps, 0.4 s ahead at train_cdmp.dt
+  regularisation: 1.0e-6 # rad^2 (and rad^2/s^2) added to the covariance before it is inverted
+  track: learned         # follow the learned field's avoidance (the median learn-hyper run)
+  full:
+    # the paper's R. R / (median(Q) dt^2) = 4.5e-4: dead-beat (damping ~ 1/dt everywhere); kept
+    # because it is the paper's value, and the sensitivity shows what other values give.
+    control_weight: 1.0e-2
+  position:
+    # choice, from the scale: R / (median(Q) dt^2) = 1 / 9.6 = 0.10, and R over the first
+    # command's own precision term in (31) (S_u^T Qbar S_u) 0.28: R is a fraction of what it
+    # competes with, neither dead-beat (the full reading's 4.5e-4) nor lazy (> 1). At the median
+    # precision the loop's natural frequency (Q/R)^(1/4) is 8.8 rad/s, between the movement's
+    # 2 pi / 8 s = 0.8 rad/s and the sampling's 1/dt = 25 rad/s. Not chosen from the verdict: the
+    # sensitivity (R = 1e-3 .. 1e3) shows every value.
+    control_weight: 1.0
+    velocity_weight: 0.0 # s^2/rad^2; Calinon et al. (2014) track positions only
+  pushes: 25             # instants along the movement, the minimum issue 10 asks (2 pushes each)
+  push_speed: 0.2        # rad/s: a light nudge; it moves q by dt * 0.2 = 8 mrad in its first step, inside the fused
+                         # joints' spread (standard deviations 1.5-62 mrad)
+  push_window: 0.6       # s: 15 steps, longer than the position reading's time constant at the median precision (1/8.8 rad/s = 0.11 s)
+  sensitivity: [1.0e-3, 1.0e-2, 1.0e-1, 1.0, 10.0, 100.0, 1000.0]   # R, six decades around both readings' choices
 
 report:
   dpi: 120
+  # every verdict is computed over these run seeds: seed 0 is this run, seeds 1-4 are companion
+  # runs icub_transport-seed1 .. -seed4 (each redraws the demonstrations, the GMM start and the
+  # learning), which `lamic run` brings up to date before this report
+  seeds: [0, 1, 2, 3, 4]

@@ -131,7 +131,8 @@ class ToyDemos(Section):
     The paper gives only the start (0, 0) and the goal (1, 0). The path is a minimum-jerk motion
     from start to goal with a lateral sine bump of height ``bump`` (m) at mid-path,
     y = bump sin(pi s), s the minimum-jerk progress. A straight line aimed at the obstacle would get
-    no Fajen steering at all (r = 0 in (14)), so the bump is what lets the two fields be compared.
+    no Fajen steering at all (r = 0 in (14)), so the bump, or an obstacle moved off the straight
+    path (configs/toy_straight.yaml), is what lets the two fields be compared.
     """
 
     kind: Literal["toy"]
@@ -152,6 +153,23 @@ class ToyDemos(Section):
     @property
     def n_samples(self) -> int:
         return int(round(self.duration / self.dt)) + 1
+
+
+class ToyScan(Section):
+    """The toy's sweep (stage scan): Table 1's two ratios for every demonstration of ``bumps`` (m)
+    x ``durations`` (s), each the toy path of ToyDemos with everything else as configured. Both
+    lists strictly increasing."""
+
+    bumps: Annotated[list[NonNegative], Field(min_length=1, max_length=100)] = [round(0.01 * i, 2) for i in range(12)]
+    durations: Annotated[list[Positive], Field(min_length=1, max_length=100)] = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
+
+    @model_validator(mode="after")
+    def _increasing(self):
+        for key in ("bumps", "durations"):
+            values = getattr(self, key)
+            if any(b <= a for a, b in zip(values, values[1:])):
+                raise ValueError(f"scan.{key} must be strictly increasing")
+        return self
 
 
 class KhatibField(Section):
@@ -247,7 +265,8 @@ class LearnHyper(Section):
     ``exploration`` (in log units) times the CrKR sigma(s). The cost is the Procrustes distance of
     the Cartesian path to the fused one plus ``penalty`` * max(0, r + m - d_min) / r for a minimum
     obstacle distance d_min below the safety radius r plus the ``margin`` m (m), so that the
-    optimum keeps clear of the radius instead of sitting on it. ``landscape``: the cost at the
+    optimum keeps clear of the radius instead of sitting on it. A rollout whose coupling flings the
+    arm against its joint limits (core.landscape.saturated) costs penalty (r + m) / r. ``landscape``: the cost at the
     paper's obstacle is also evaluated on a log grid of landscape x landscape (gamma, beta) over
     the initial boxes, to show what learning could reach. ``heldout`` greedy rollouts at obstacles
     drawn from the same region test the final policies; every ``probe_every`` trials the greedy
@@ -338,11 +357,14 @@ class ToyConfig(Experiment):
     demos: ToyDemos
     train_cdmp: TrainCdmp
     evaluate: Evaluate = Evaluate()
+    scan: ToyScan = ToyScan()
     report: ToyReport = ToyReport()
 
     @model_validator(mode="after")
     def _dimensions(self):
         dim = self.robot.dim
+        if self.scan.durations[0] / self.demos.dt < 2.0:
+            raise ValueError(f"scan.durations: {self.scan.durations[0]:g} s is less than 2 steps of demos.dt")
         for key, value in (
             ("obstacle.position", self.obstacle.position),
             ("demos.start", self.demos.start),
@@ -494,7 +516,9 @@ class Control(Section):
     policy of the median learn-hyper run), ``configured`` the one train-cdmp made with the
     configured field. Both readings of the precision (``full`` and ``position``) are computed on
     the same reference; ``precision`` names the one whose executed motion evaluate scores. The
-    covariance is regularised by ``regularisation`` * I before it is inverted.
+    reference keeps the CDMP's positions and takes the velocities (27) needs for them, their
+    forward differences (pipeline.stages.control). The covariance is regularised by
+    ``regularisation`` * I before it is inverted.
 
     The push experiment: at ``pushes`` instants spread evenly over [0, T - push_window], one
     joint-velocity impulse of ``push_speed`` rad/s along the largest- and one along the

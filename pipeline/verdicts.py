@@ -34,6 +34,9 @@ FUSION_ERROR_SHARE = 0.2
 # A learned policy is "at the optimum" when its cost is within 10 % of the grid's best: the same
 # 10 % that defines the landscape's valley.
 REGRET = 0.10
+# The learned policy is "safe where it matters" when it keeps the safety radius at >= 80 % of the
+# held-out obstacles that need avoiding: the same 4-in-5 majority as SEED_SHARE.
+HELDOUT_SAFE = 0.8
 # The toy (Table 1): a claim holds at the paper's magnitude when its ratio reaches at least half
 # the paper's effect on a log scale, log(ratio) >= 0.5 log(paper's ratio).
 MAGNITUDE = 0.5

@@ -111,7 +111,7 @@ def test_another_arm_works_with_no_code_change(tmp_path, monkeypatch):
         "fit": {"components": 3},
         "train_cdmp": {"fields": {"fajen": {"gamma": 1000.0, "beta": 3.0}}},
         "learn_hyper": {"runs": 1, "initial": 3, "trials": 3, "heldout": 2},
-        "control": {"push_times": [0.5, 1.0, 1.5]},
+        "control": {"pushes": 5},
     }
     (tmp_path / "arm4.yaml").write_text(yaml.safe_dump(config))
     monkeypatch.chdir(tmp_path)

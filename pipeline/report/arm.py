@@ -188,39 +188,6 @@ def figure7(
     return _png(fig)
 
 
-def figure8(mean: np.ndarray, std: np.ndarray, probe_trial: np.ndarray, probe_cost: np.ndarray, dpi: int) -> bytes:
-    """Learning curves (paper Figure 8): the greedy policy's cost at the paper's obstacle, and the
-    exploring trials' cost (moving average over 25 trials, each at its own random obstacle).
-
-    Parameters
-    ----------
-    mean, std : ndarray, shape (trials,)
-        Trial cost over runs.
-    probe_trial : ndarray, shape (P,)
-    probe_cost : ndarray, shape (R, P)
-    """
-    window = min(25, mean.shape[0])
-    kernel = np.ones(window) / window
-    smooth_mean = np.convolve(mean, kernel, mode="valid")
-    smooth_std = np.convolve(std, kernel, mode="valid")
-    trials = np.arange(window, mean.shape[0] + 1)
-    fig, ax = plt.subplots(figsize=(8, 4.2), dpi=dpi)
-    ax.fill_between(trials, smooth_mean - smooth_std, smooth_mean + smooth_std, color="0.6", alpha=0.25)
-    ax.plot(trials, smooth_mean, color="0.4", lw=1.0, label=f"exploring trials (moving mean of {window}) ± std")
-    p_mean, p_std = probe_cost.mean(axis=0), probe_cost.std(axis=0)
-    ax.fill_between(probe_trial, p_mean - p_std, p_mean + p_std, color="tab:blue", alpha=0.25)
-    ax.plot(probe_trial, p_mean, color="tab:blue", lw=1.8, marker="o", ms=3,
-            label=f"greedy policy at the paper's obstacle, mean ± std of {probe_cost.shape[0]} runs")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("cost (Procrustes distance + safety penalty)")
-    ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("CrKR learning curves, cf. paper Figure 8")
-    fig.tight_layout()
-    return _png(fig)
-
-
 def joints_figure(
     t: np.ndarray, runs: dict[str, tuple[np.ndarray, dict]], lower: np.ndarray, upper: np.ndarray, names: list[str], dpi: int
 ) -> bytes:
@@ -231,48 +198,3 @@ def joints_figure(
             ax.plot(t, q[:, j], label=label, **style)
     handles, labels = axes[0].get_legend_handles_labels()
     return _finish_joint_panels(fig, handles, labels, "Joint trajectories of the constrained DMP, with and without the obstacle")
-
-
-def gains_figure(
-    t: np.ndarray,
-    stiffness: np.ndarray,
-    variance: np.ndarray,
-    push_variance: np.ndarray,
-    push_deviation: np.ndarray,
-    names: list[str],
-    dpi: int,
-) -> bytes:
-    """Impedance over time beside the demonstrations' variance, and the push experiment.
-
-    Parameters
-    ----------
-    t : ndarray, shape (T,)
-    stiffness : ndarray, shape (T, n)
-        1/s^2.
-    variance : ndarray, shape (T,)
-        Trace of the fused position covariance, rad^2.
-    push_variance, push_deviation : ndarray, shape (P,)
-    """
-    fig, (ax, ax_push) = plt.subplots(1, 2, figsize=(13, 4.2), dpi=dpi, gridspec_kw={"width_ratios": [2, 1]})
-    for j in range(stiffness.shape[1]):
-        ax.plot(t, stiffness[:, j], lw=1.2, label=names[j])
-    ax.set_yscale("symlog", linthresh=1.0)  # diagonal stiffness can be negative: coupled gains
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("stiffness -K_q (1/s²)")
-    ax.grid(alpha=0.3, which="both")
-    twin = ax.twinx()
-    twin.plot(t, variance, color="k", ls="--", lw=1.2, label="demonstration variance")
-    twin.set_yscale("log")
-    twin.set_ylabel("trace of position covariance (rad²)")
-    lines = ax.get_legend_handles_labels()
-    extra = twin.get_legend_handles_labels()
-    ax.legend(lines[0] + extra[0], lines[1] + extra[1], fontsize=7, ncol=2, loc="lower left")
-    ax.set_title("Minimal intervention: stiffness per joint over time")
-    ax_push.scatter(push_variance, push_deviation, color="tab:red")
-    ax_push.set_xscale("log")
-    ax_push.set_xlabel("demonstration variance at the push (rad²)")
-    ax_push.set_ylabel("largest deviation after the push (rad)")
-    ax_push.grid(alpha=0.3, which="both")
-    ax_push.set_title("Push experiment")
-    fig.tight_layout()
-    return _png(fig)

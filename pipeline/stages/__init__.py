@@ -126,11 +126,11 @@ ARM = (
     Stage(
         name="report",
         output="report.h5",
-        sections=("report", "obstacle"),
+        sections=("robot", "report", "obstacle"),
         inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate"),
         stochastic=False,
         module="report_arm",
-        reads="every artifact, the report and obstacle sections and the metrics.h5 of each report.seeds run",
+        reads="every artifact, the robot, report and obstacle sections and the metrics.h5 of each report.seeds run",
         writes="reports/<run>/report.md, report.html, fig5_gmm.png, fused_joints.png, fig7_cartesian.png, "
         "fig8_learning.png, joints.png, gains.png",
         companion_input="evaluate",

@@ -1,35 +1,71 @@
-"""Stage report for the toy: Table 1 (CSV and Markdown), Figure 4 and report.md / report.html with
-the paper's two claims judged, in reports/<run>/.
+"""Stage report for the toy: Table 1 with its verdict rows (CSV and Markdown), Figure 4, the scan
+figure and report.md / report.html, in reports/<run>/.
 
-runs/<run>/report.h5 records the table and the sha256 of every file written, so a report file
-edited or deleted afterwards makes the stage stale.
+Beside this run's own Table 1 it shows that of every companion set-up (report.setups): the runner
+hands each one's evaluate artifact in as ``inputs["companion:<run name>"]``.
+
+runs/<run>/report.h5 records the table, the verdict rows and the sha256 of every file written,
+so a report file edited or deleted afterwards makes the stage stale.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
+from pipeline.errors import LamicError
 from pipeline.report import document, toy
-from pipeline.stages.base import StageResult
+from pipeline.stages.base import COMPANION, StageResult
+from pipeline.verdicts import HEADER, from_json
+
+
+
+def read_setup(run: str, evaluated: Artifact) -> toy.Setup:
+    """One set-up's Table 1 from its evaluate artifact (metrics.h5)."""
+    if any(key not in evaluated.attrs for key in ("verdicts", "setup", "metric_names")):
+        raise LamicError(f"{evaluated.path}: written before verdict rows existed; rerun its evaluate stage")
+    names = json.loads(evaluated.attrs["metric_names"])
+    metrics = {name: float(evaluated.array(f"metrics/{name}", ())) for name in names}
+    return toy.Setup(
+        run=run,
+        setup=json.loads(evaluated.attrs["setup"]),
+        metrics=metrics,
+        verdicts=[from_json(v) for v in json.loads(evaluated.attrs["verdicts"])],
+        n_samples=int(evaluated.array("grid", (None,)).shape[0]),
+    )
+
+
+def _scan(config: Config, scan: Artifact) -> tuple[toy.ScanCounts, str, bytes]:
+    bumps = scan.array("bumps", (None,))
+    durations = scan.array("durations", (None,))
+    shape = (bumps.shape[0], durations.shape[0])
+    grid = lambda name: scan.array(name, shape)  # noqa: E731
+    ratio_a, ratio_b, valid = grid("grids/ratio_procrustes"), grid("grids/ratio_rmse"), grid("valid")
+    safety = config.obstacle.safety_radius
+    safe = np.ones(shape, dtype=bool)
+    for field in toy.FIELDS:
+        safe &= grid(f"grids/min_obstacle_distance_{field}") >= safety
+    counts = toy.scan_counts(ratio_a, ratio_b, valid, safe)
+    figure = toy.scan_figure(
+        bumps, durations, ratio_a, ratio_b, valid, safe, (config.demos.bump, config.demos.duration), config.report.dpi
+    )
+    return counts, counts.sentence(bumps, durations), figure
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
     demos, cdmp, evaluated = inputs["demos"], inputs["train-cdmp"], inputs["evaluate"]
     dim = config.robot.dim
     names = cdmp.attrs["rollouts"].split(",")
-    metrics = {}
-    for name in names:
-        for metric in ("rmse", "procrustes", "min_obstacle_distance", "goal_error"):
-            key = f"{metric}_{name}"
-            metrics[key] = float(evaluated.array(f"metrics/{key}", ()))
+    own = read_setup(config.run.name, evaluated)
+    companions = [read_setup(key[len(COMPANION):], art) for key, art in inputs.items() if key.startswith(COMPANION)]
+    setups = [own, *companions]
 
-    table = toy.table1(metrics)
+    counts, scan_text, scan_png = _scan(config, inputs["scan"]) if "scan" in inputs else (None, None, None)
     safety = config.obstacle.safety_radius
-    n_samples = evaluated.array("grid", (None,)).shape[0]
     t = demos.array("t", (None,))
     demo = demos.array("x", (None, t.shape[0], dim))[0]
     paths = {}
@@ -37,34 +73,60 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         steps = cdmp.array(f"rollouts/{name}/t", (None,)).shape[0]
         paths[name] = cdmp.array(f"rollouts/{name}/x", (steps, dim))
     obstacle = np.asarray(config.obstacle.position, dtype=float)
-    table_md = toy.table1_markdown(table, metrics, n_samples, safety)
-    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacle[:2], safety, config.report.dpi)
-    rows = [
-        [row["metric"], *("n/a" if np.isnan(row[c]) else f"{row[c]:.4g}" for c in ("khatib", "fajen")), f"{row['paper_khatib']:g}", f"{row['paper_fajen']:g}"]
-        for _, row in table.iterrows()
-    ]
+    fields = cdmp.config.get("train_cdmp", {}).get("fields", {})
+    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacle[:2], safety, config.report.dpi, fields)
+
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
         ("p", f"Toy example (Duan et al. 2020, §4.1) from {config.source}."),
-        ("h", "Table 1"),
-        ("table", ["metric", "Khatib", "Fajen", "paper Khatib", "paper Fajen"], rows),
-        ("h", "The paper's claims"),
-        ("list", toy.claims(table, metrics, safety)),
-        ("p", toy.samples_note(n_samples)),
-        ("h", "Figure 4"),
-        ("figure", "fig4_toy.png", "Figure 4: the demonstration, both avoidance paths and the obstacle.", figure),
+        ("p", f"{toy.across_sentence(setups)} {toy.conclusion(setups, counts)}"),
     ]
+    for s in setups:
+        blocks += [
+            ("h", f"Table 1, {s.run}"),
+            ("p", f"Set-up: {toy.describe(s.setup)}."),
+            ("table", toy.TABLE_HEADER, toy.table_rows(s.table)),
+            ("h", f"The paper's claims, {s.run}", 3),
+            ("table", HEADER, [v.row() for v in s.verdicts]),
+            ("p", toy.together_sentence(s.verdicts)),
+            ("p", toy.safety_sentence(s)),
+        ]
+    blocks.append(("p", toy.samples_note(own.n_samples)))
     files = {
-        "table1.csv": table.to_csv(index=False, float_format="%.6g").encode(),
-        "table1.md": table_md.encode(),
+        "table1.csv": toy.table1_csv(setups).encode(),
+        "table1.md": toy.table1_markdown(setups, scan_text, counts).encode(),
         "fig4_toy.png": figure,
-        "report.md": document.markdown(blocks).encode(),
-        "report.html": document.html_page(f"lamic report: {config.run.name}", blocks).encode(),
     }
+    if scan_png is not None:
+        blocks += [
+            ("h", "The claims over bump and duration"),
+            ("p", scan_text),
+            (
+                "figure",
+                "fig_scan.png",
+                "The two claims' ratios over the demonstration's bump and duration (this run's obstacle and fields), "
+                "and where the claims hold; the star is this run's set-up.",
+                scan_png,
+            ),
+        ]
+        files["fig_scan.png"] = scan_png
+    blocks += [
+        ("h", "Figure 4"),
+        ("figure", "fig4_toy.png", "Figure 4: the demonstration, both avoidance paths, start, goal and the obstacle.", figure),
+    ]
+    files["report.md"] = document.markdown(blocks).encode()
+    files["report.html"] = document.html_page(f"lamic report: {config.run.name}", blocks).encode()
     units = {"rmse": "m", "procrustes": "1"}
     datasets = {
-        f"table1/{key}": Data(np.float64(value), units[key.split("_")[0]])
-        for key, value in metrics.items()
+        f"table1/{s.run}/{key}": Data(np.float64(value), units[key.split("_")[0]])
+        for s in setups
+        for key, value in s.metrics.items()
         if key.split("_")[0] in units
     }
-    return StageResult(datasets=datasets, files=files)
+    verdicts = {s.run: [v.to_json() for v in s.verdicts] for s in setups}
+    return StageResult(
+        datasets=datasets,
+        attrs={"verdicts": json.dumps(verdicts, sort_keys=True), "setups": ",".join(s.run for s in setups)},
+        files=files,
+        summary=toy.conclusion(setups, counts),
+    )

@@ -17,7 +17,7 @@ from pipeline import verdicts
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
-from pipeline.report import arm, document
+from pipeline.report import arm, document, learning, mic
 from pipeline.report.paper import ARM
 from pipeline.robots import make_robot
 from pipeline.stages.base import COMPANION, StageResult
@@ -28,10 +28,14 @@ CAPTIONS = {
     "fig5_gmm.png": "Figure 5: GMM of the demonstrations in Cartesian and joint space.",
     "fused_joints.png": "The fused joint trajectory with ±2σ and the joint limits.",
     "fig7_cartesian.png": "Figure 7: the hand's path with and without the obstacle.",
-    "fig8_learning.png": "Figure 8: CrKR learning curves.",
+    "fig8_learning.png": "Figure 8: CrKR learning curves, the greedy policy's cost at the paper's obstacle beside the landscape's optimum.",
+    "fig_landscape.png": "The cost over (γ, β) at the paper's obstacle, its optimum and 10 % valley, each run's greedy policy and the paper's values.",
     "joints.png": "Each joint with its limits, with and without the obstacle.",
-    "gains.png": "Impedance over time, and deviation after a push against the demonstrations' variance.",
+    "gains_full.png": "Minimal intervention, full reading (eq. 26 as printed): impedance, closed-loop spectral radius and the push experiment.",
+    "gains_position.png": "Minimal intervention, position reading (Calinon et al. 2014): impedance, closed-loop spectral radius and the push experiment.",
+    "mic_sensitivity.png": "The minimal-intervention statistics against R, both readings, with their thresholds.",
 }
+PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 
 
 def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
@@ -56,8 +60,8 @@ def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
     runs = greedy_x.shape[0]
     median = int(np.argsort(crkr.array("greedy/cost", (runs,)))[runs // 2])
     gamma, beta = crkr.array("greedy/gamma", (runs,))[median], crkr.array("greedy/beta", (runs,))[median]
-    configured = config.train_cdmp.fields.fajen or config.train_cdmp.fields.khatib
-    shown = ", ".join(f"{key} = {value:g}" for key, value in configured.model_dump().items())
+    configured = cdmp.config["train_cdmp"]["fields"][field]
+    shown = ", ".join(f"{key} = {value:g}" for key, value in configured.items() if not isinstance(value, bool))
     cartesian = {
         "demonstrated (fused)": (cdmp.array("reference/x", (k, 3)), dict(color="tab:blue", lw=2.2)),
         "CDMP, no obstacle": (cdmp.array("rollouts/none/x", (k, 3)), dict(color="0.5", ls=":", lw=1.4)),
@@ -75,30 +79,34 @@ def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
         "fig5_gmm.png": arm.figure5(t, x, q, (cart.means, cart.covariances), (joint.means, joint.covariances), names, dpi),
         "fused_joints.png": arm.fused_joints(t, q, mean[:, :n], std, robot.limits.lower, robot.limits.upper, names, dpi),
         "fig7_cartesian.png": arm.figure7(t_roll, cartesian, obstacle, config.obstacle.safety_radius, dpi),
-        "fig8_learning.png": arm.figure8(
-            crkr.array("curves/mean", (None,)),
-            crkr.array("curves/std", (None,)),
+        "fig8_learning.png": learning.figure8(
+            crkr.array("trials/cost", (runs, None))[:, int(crkr.array("trials/initial", (None,)).sum()) :],
             crkr.array("curves/greedy_trial", (None,)),
             crkr.array("curves/greedy_cost", (runs, None)),
+            float(crkr.attrs["optimum_cost"]),
+            dpi,
+        ),
+        "fig_landscape.png": learning.fig_landscape(
+            *(crkr.array(f"landscape/{key}", (None,)) for key in ("gamma", "beta")),
+            *(crkr.array(f"landscape/{key}", (None, None)) for key in ("cost", "valley", "min_distance", "saturated")),
+            (float(crkr.attrs["landscape_gamma"]), float(crkr.attrs["landscape_beta"])),
+            np.stack([crkr.array("greedy/gamma", (runs,)), crkr.array("greedy/beta", (runs,))], axis=1),
+            PAPER_FIELD,
+            config.obstacle.safety_radius,
+            float(crkr.attrs["margin"]),
             dpi,
         ),
         "joints.png": arm.joints_figure(t_roll, joints, robot.limits.lower, robot.limits.upper, names, dpi),
-        "gains.png": arm.gains_figure(
-            t_roll,
-            control.array("stiffness", (k, n)),
-            control.array("variance", (k,)),
-            control.array("pushes/variance", (None,)),
-            control.array("pushes/deviation", (None,)),
-            names,
-            dpi,
-        ),
+        **mic.figures_from_artifact(control, names, dpi),
     }
 
 
 # The per-seed table's columns: metric name in metrics.h5, header.
 SEED_COLUMNS = (
     ("final_cost_mean", "greedy cost"),
-    ("regret_mean", "regret"),
+    ("regret_median", "regret (median run)"),
+    ("landscape_best_clearance", "farthest unsaturated pass on the grid (m)"),
+    ("greedy_min_distance", "learned CDMP closest approach (m)"),
     ("min_obstacle_distance", "executed closest approach (m)"),
     ("heldout_needy_safe_share", "held-out safe share (needing avoidance)"),
     ("mic_position_ratio", "MIC position: median ratio"),
@@ -108,6 +116,59 @@ SEED_COLUMNS = (
     ("mic_full_share", "MIC full: share"),
     ("mic_full_spearman", "MIC full: Spearman"),
 )
+
+
+def control_table(control: Artifact) -> tuple[list[str], list[list[str]]]:
+    """Both readings of minimal intervention control side by side: R, its scale, the impedance and
+    the loop's stability, the tracking, and the push statistics."""
+    a = control.attrs
+    steps = control.array("t", (None,)).shape[0]
+    rows = {
+        "R (× I)": lambda r: f"{a[f'{r}_control_weight']:.4g}",
+        "R / (median(Q)·dt²)": lambda r: f"{a[f'{r}_r_ratio']:.3g}",
+        "R / median eigenvalue of the first command's tracking Hessian": lambda r: f"{a[f'{r}_r_ratio_exact']:.3g}",
+        "stiffness eigenvalues (1/s²)": lambda r: _range(control.array(f"{r}/stiffness_eigenvalues", (steps, None))),
+        "damping eigenvalues (1/s)": lambda r: _range(control.array(f"{r}/damping_eigenvalues", (steps, None))),
+        "largest closed-loop spectral radius": lambda r: f"{a[f'{r}_spectral_radius_max']:.4f}",
+        "steps with spectral radius > 1": lambda r: f"{a[f'{r}_unstable_steps']} of {steps}",
+        "tracking RMSE (rad)": lambda r: f"{a[f'{r}_tracking_rmse']:.3g}",
+        "joint error at the end (rad)": lambda r: f"{a[f'{r}_final_joint_error']:.3g}",
+        "pushes: share where high variance deviates more": lambda r: f"{a[f'{r}_push_share']:.3g}",
+        "pushes: median deviation ratio high / low": lambda r: f"{a[f'{r}_push_median_ratio']:.4g}",
+        "pushes: Spearman of deviation against variance": lambda r: f"{a[f'{r}_push_spearman']:.3g}",
+    }
+    executed = a["precision"]
+    header = ["", *(f"{r}{' (executed)' if r == executed else ''}" for r in ("full", "position"))]
+    return header, [[name, fn("full"), fn("position")] for name, fn in rows.items()]
+
+
+def _range(values: np.ndarray) -> str:
+    return f"{values.min():.3g} … {values.max():.3g}"
+
+
+def learning_table(crkr: Artifact, safety: float) -> tuple[list[str], list[list[str]]]:
+    """What learn-hyper learned, beside what the landscape says it could have."""
+    a = crkr.attrs
+    regret = crkr.array("greedy/regret", (None,))
+    gamma, beta = crkr.array("greedy/gamma", regret.shape), crkr.array("greedy/beta", regret.shape)
+    margins = {k: crkr.array(f"landscape/margin/{k}", (None,)) for k in ("margin", "gamma", "beta", "min_distance")}
+    rows = [
+        ["grid optimum at the paper's obstacle (γ, β), cost c*", f"({a['landscape_gamma']:.4g}, {a['landscape_beta']:.3g}), {a['optimum_cost']:.4g}"],
+        ["its closest approach", f"{1e3 * a['landscape_min_distance']:.1f} mm"],
+        ["valley (cost within 10 % of c*): γ, β", f"{a['valley_gamma_min']:.4g} … {a['valley_gamma_max']:.4g}, {a['valley_beta_min']:.3g} … {a['valley_beta_max']:.3g}"],
+        ["grid optimum for a margin of " + ", ".join(f"{1e3 * m:g}" for m in margins["margin"]) + " mm",
+         "; ".join(f"({g:.4g}, {b:.3g}) at {1e3 * d:.1f} mm" for g, b, d in zip(margins["gamma"], margins["beta"], margins["min_distance"]))],
+        ["each run's greedy (γ, β)", "; ".join(f"({g:.4g}, {b:.3g})" for g, b in zip(gamma, beta))],
+        ["each run's regret (c − c*) / c*", ", ".join(f"{r:+.2f}" for r in regret)],
+        ["the paper's (1260, 3.2) here: cost, closest approach", f"{a['paper_cost']:.4g}, {1e3 * a['paper_min_distance']:.1f} mm"],
+        ["held-out obstacles needing avoidance (the path without the field comes within r)", f"{a['heldout_needy']} of {crkr.array('heldout/state', (None, 3)).shape[0]}"],
+        ["safe share among them: CrKR policy / best fixed (γ, β) / the paper's values",
+         f"{a['heldout_needy_safe_share']:.2f} / {a['fixed_needy_safe_share']:.2f} / {a['paper_needy_safe_share']:.2f}"],
+        ["safe share among the others (CrKR)", f"{a['heldout_clear_safe_share']:.2f}"],
+        ["mean held-out cost: CrKR / best fixed", f"{a['crkr_mean_cost']:.3g} / {a['fixed_mean_cost']:.3g}"],
+        ["saturated trials (rule: " + str(a["saturated_rule"]) + ")", f"{100 * a['saturated_share']:.1f} %"],
+    ]
+    return ["quantity", "value"], rows
 
 
 def seed_runs(config: Config, inputs: dict[str, Artifact]) -> dict[int, Artifact]:
@@ -156,9 +217,16 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         ("table", verdicts.HEADER, [v.row() for v in own]),
         ("h", f"Over {len(runs)} seed{'s' * (len(runs) > 1)}"),
         ("p", f"Each seed redraws the demonstrations, the GMM initialisation and learning. A claim holds over "
-              f"the seeds when it holds on at least {100 * verdicts.SEED_SHARE:.0f} % of them."),
+              f"the seeds when it holds on at least {100 * verdicts.SEED_SHARE:.0f} % of them. The farthest "
+              "unsaturated pass is the best closest approach any (γ, β) of the landscape's grid gives without "
+              "flinging the arm against a joint limit: where it is below the safety radius, no setting of the "
+              "field in the box keeps it. Each companion run's own report (reports/<run>-seed<k>/) has its landscape."),
         ("table", seed_header, seed_rows),
         ("table", verdicts.HEADER, [v.row() for v in over]),
+        ("h", "Minimal intervention control, both readings"),
+        ("table", *control_table(inputs["control"])),
+        ("h", "What learn-hyper learned"),
+        ("table", *learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)),
         ("h", "Metrics"),
         ("table", ["metric", "this run", "unit", "paper"], rows),
         ("h", "Figures"),
