@@ -14,7 +14,7 @@ STAMP  := $(VENV)/.installed
 LAMIC  := $(BIN)/lamic
 
 # config name -> its stages, in order, as stage:artifact
-TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics report:report
+TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics scan:scan report:report
 ARM_STAGES := demos:demos fit:gmm fuse:fused train-cdmp:cdmp learn-hyper:crkr control:control evaluate:metrics report:report
 RUNS := toy toy_straight icub_transport
 STAGES_toy := $(TOY_STAGES)

@@ -43,15 +43,22 @@ def test_the_icub_pipeline_runs_and_every_stage_is_fresh_after(icub_run, monkeyp
     stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate", "report")
     assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in stages]
     reports = icub_run / "reports" / "icub_transport"
-    for name in ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "joints.png", "gains.png"):
+    figures = ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "fig_landscape.png",
+               "joints.png", "gains_full.png", "gains_position.png", "mic_sensitivity.png")
+    for name in figures:
         assert (reports / name).read_bytes()[:4] == b"\x89PNG"
-    metrics = json.loads((reports / "metrics.json").read_text())
+    written = json.loads((reports / "metrics.json").read_text())
+    metrics = written["metrics"]
     required = {"procrustes", "rmse", "min_obstacle_distance", "joint_limit_violations", "min_joint_limit_margin",
-                "tracking_rmse", "goal_error", "learned_gamma", "learned_beta", "final_cost_mean", "final_cost_std"}
+                "tracking_rmse", "goal_error", "learned_gamma", "learned_beta", "final_cost_mean", "final_cost_std",
+                "regret_median", "heldout_needy_safe_share", "saturated_share", "mic_position_ratio", "mic_full_ratio"}
     assert required <= set(metrics) and metrics["joint_limit_violations"] == 0
     html = (reports / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 6 and "The paper&#x27;s claims" in html
-    assert "No joint violates its limits" in (reports / "report.md").read_text()
+    assert html.count("data:image/png;base64,") == len(figures) and "The paper&#x27;s claims on this run" in html
+    # every verdict row of metrics.json is a row of the report, with its value and verdict
+    report = (reports / "report.md").read_text()
+    for row in written["verdicts"]:
+        assert f"| {row['claim']} | {row['statistic']} |" in report and row["verdict"] in ("holds", "fails", "undecided")
 
 
 def test_synthetic_demonstrations_stay_strictly_inside_the_urdf_limits(icub_run, icub):

@@ -37,10 +37,11 @@ def test_help_says_what_each_command_reads_and_writes():
 
 
 def test_every_stage_is_fresh_right_after_a_run_and_a_second_run_does_nothing(done):
-    assert {k: v[0] for k, v in states().items()} == dict.fromkeys(("demos", "train-cdmp", "evaluate", "report"), "fresh")
+    assert {k: v[0] for k, v in states().items()} == dict.fromkeys(("demos", "train-cdmp", "evaluate", "scan", "report"), "fresh")
     before = tree_hashes(done)
     second = lamic("run", "--config", CONFIG)
-    assert second.exit_code == 0 and second.stdout.count("fresh, skipped") == 4
+    # the toy's five stages and its companion set-up's five (report.setups)
+    assert second.exit_code == 0 and second.stdout.count("fresh, skipped") == 10
     assert tree_hashes(done) == before
 
 
@@ -62,7 +63,7 @@ def test_editing_the_fajen_gamma_marks_train_cdmp_and_everything_downstream_stal
 def test_comments_key_order_and_touch_mark_nothing(done):
     config = done / CONFIG
     text = config.read_text()
-    report_block = "report:\n  dpi: 120\n"
+    report_block = "report:\n  dpi: 120\n  setups: [toy_straight.yaml]\n"
     assert report_block in text
     edited = report_block + "\n# a comment\n" + text.replace(report_block, "").replace("  seed: 0 ", "  seed:    0 ")
     config.write_text(edited)
@@ -88,7 +89,7 @@ def test_an_edited_report_file_marks_the_report_stale(done):
     (done / "reports" / "toy" / "table1.md").write_text("edited\n")
     assert states()["report"][0] == "stale"
     assert lamic("report", "--config", CONFIG, "--quiet").exit_code == 0
-    assert "Claim (a)" in (done / "reports" / "toy" / "table1.md").read_text()
+    assert "(a) the Procrustes distance prefers Fajen" in (done / "reports" / "toy" / "table1.md").read_text()
 
 
 def test_a_stage_whose_input_is_stale_says_which_stage_to_run_first(done):

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from pipeline import verdicts
+from pipeline.config import load_config
 from pipeline.core.mic import double_integrator
-from tests.conftest import SMALL, lamic, run_shipped
+from tests.conftest import REPO, SMALL, lamic, run_shipped
 
 ICUB = "configs/icub_transport.yaml"
 READINGS = ("full", "position")
@@ -54,18 +55,20 @@ def test_both_readings_are_in_the_artifact_with_their_shapes(icub_control):
 
 
 def test_the_executed_reading_is_at_the_top_level_and_the_other_can_be_chosen(icub_control, monkeypatch):
+    shipped = load_config(REPO / ICUB).control.precision
+    other = {"full": "position", "position": "full"}[shipped]
     with control_h5(icub_control) as f:
-        assert f.attrs["precision"] == "full"
+        assert f.attrs["precision"] == shipped
         for name in ("states", "gains", "stiffness", "x", "pushes/deviation"):
-            np.testing.assert_array_equal(f[name][()], f[f"full/{name}"][()])
-        assert f.attrs["tracking_rmse"] == f.attrs["full_tracking_rmse"]
-        assert f.attrs["push_spearman"] == f.attrs["full_push_spearman"]
+            np.testing.assert_array_equal(f[name][()], f[f"{shipped}/{name}"][()])
+        assert f.attrs["tracking_rmse"] == f.attrs[f"{shipped}_tracking_rmse"]
+        assert f.attrs["push_spearman"] == f.attrs[f"{shipped}_push_spearman"]
     monkeypatch.chdir(icub_control)
-    result = lamic("control", "--config", ICUB, "--quiet", *SMALL, "--set", "control.precision=position")
+    result = lamic("control", "--config", ICUB, "--quiet", *SMALL, "--set", f"control.precision={other}")
     assert result.exit_code == 0, result.stderr
     with control_h5(icub_control) as f:
-        np.testing.assert_array_equal(f["x"][()], f["position/x"][()])
-        assert f.attrs["tracking_rmse"] == f.attrs["position_tracking_rmse"]
+        np.testing.assert_array_equal(f["x"][()], f[f"{other}/x"][()])
+        assert f.attrs["tracking_rmse"] == f.attrs[f"{other}_tracking_rmse"]
     assert lamic("control", "--config", ICUB, "--quiet", *SMALL).exit_code == 0  # back to the shipped reading
 
 

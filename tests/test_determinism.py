@@ -54,7 +54,7 @@ def test_a_seed_change_on_the_toy_reruns_demos_only(tmp_path, monkeypatch):
     before = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}
     result = lamic("run", "-c", "configs/toy.yaml", "--set", "report.setups=[]", "--set", "run.seed=7")
     # the toy's one demonstration draws nothing: demos reruns, its content is unchanged, nothing else runs
-    assert "demos        wrote" in result.stdout and result.stdout.count("fresh, skipped") == 3
+    assert "demos        wrote" in result.stdout and result.stdout.count("fresh, skipped") == 4
     after = {p.name: p.stat().st_mtime_ns for p in (tmp_path / "runs" / "toy").glob("*.h5")}
     assert [name for name in before if before[name] != after[name]] == ["demos.h5"]
 

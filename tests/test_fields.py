@@ -22,7 +22,8 @@ def test_fajen_with_cutoff_is_zero_when_the_obstacle_is_behind_the_motion(x, v, 
 @settings(max_examples=100, deadline=None)
 @given(x=vectors3, v=vectors3, o=vectors3, gamma=st.floats(0, 1e4), beta=st.floats(0.1, 20))
 def test_fajen_cutoff_changes_nothing_ahead_of_the_motion(x, v, o, gamma, beta):
-    assume(np.dot(o - x, v) > 0)
+    # clearly ahead: a dot product within rounding of 0 may take either sign
+    assume(np.dot(o - x, v) > 1e-9 * np.linalg.norm(o - x) * np.linalg.norm(v))
     assert np.array_equal(fajen(x, v, o, gamma, beta, cutoff=True), fajen(x, v, o, gamma, beta))
 
 

@@ -92,7 +92,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     units = dict(UNITS)
     for art in (control, crkr):
         for key, (value, unit) in upstream_json(art, "metrics", {}).items():
-            metrics[key], units[key] = value, unit
+            if value is not None and np.isfinite(value):  # a share of no samples is no metric
+                metrics[key], units[key] = value, unit
     fusion_error = float(fused.attrs["cartesian_error_max_mm"]) / 1e3
     rows = [
         verdicts.judge(
