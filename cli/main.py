@@ -193,7 +193,7 @@ def _seed_list(text: str) -> list[int]:
 @_guarded
 def baseline_command(
     configs: Annotated[list[Path], typer.Option("--config", "-c", help="A config to baseline; repeat for several.")],
-    seeds: Annotated[str, typer.Option("--seeds", help="The seeds, e.g. 0-4 or 0,2,7.")] = "0-4",
+    seeds: Annotated[str, typer.Option("--seeds", help="The seeds, e.g. 0-9 or 0,2,7.")] = "0-9",
     out: Annotated[Path, typer.Option("--out", help="Folder of the baseline files.")] = Path("reports/baseline"),
     set_: SetOption = None,
     quiet: QuietOption = False,

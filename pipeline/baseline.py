@@ -1,25 +1,28 @@
 """Baselines for `lamic compare`: each metric's distribution over seeds, and its tolerance.
 
-`lamic baseline` runs each config under N seeds and writes reports/baseline/<run>.json:
+`lamic baseline` runs each config under N seeds (`make baseline`: 0-9) and writes reports/baseline/<run>.json:
 
     {"made": {configs, seeds, commit, machine: {cpu, blas}, date},
      "rule": "<the rule below, in words>",
-     "metrics": {name: {mean, std, n, better, deterministic, gated, tolerance}},
+     "metrics": {name: {mean, std, n, better, scale, deterministic, gated, tolerance, k}},
      "params": {the base run's config}}
 
 The rule, in one place (README.md, "Baselines", says the same):
 
-* A metric is **deterministic** when it does not move with the seed: its spread over the seeds is
-  at most DETERMINISTIC of its magnitude (the toy; anything computed before randomness enters).
-  Its tolerance is ABS + REL |mean|: the rounding of another BLAS kernel, far below a change in
-  the 4th significant digit.
-* Otherwise its tolerance is a prediction interval for one new seed's value,
-  k std sqrt(1 + 1/N) + REL |mean| + ABS, with std the sample standard deviation over the N seeds
-  and k the one-sided Student-t quantile t(1 - ALPHA / M, N - 1) for the M gated metrics of the
-  file (Bonferroni): a run of the same code under any seed fails the file with probability at
-  most ALPHA, if the metrics are roughly normal over seeds.
-* Every metric is gated except those in UNGATED; a metric's direction (which way is better) is
-  DIRECTION's, by name.
+* A config is **deterministic** when none of its metrics moves over the seeds (the toy, whose seed
+  draws nothing). Each metric's tolerance is then ABS + REL |mean|: the rounding of another BLAS
+  kernel, far below a change in the 4th significant digit.
+* Otherwise every metric is judged by its spread over the seeds, as a prediction interval for one
+  new seed's value: k s sqrt(1 + 1/N), with s the sample standard deviation over the N seeds, but
+  at least FLOOR |mean| (N seeds cannot show a spread below that, e.g. a share that was 1 on
+  each), and k the one-sided Student-t quantile t(1 - ALPHA / M, N - 1) for the M gated metrics of
+  the file (Bonferroni). A run of the same code under any seed then fails the file with
+  probability at most ALPHA, if the metrics are roughly normal over the seeds.
+* Errors and costs (lower is better) whose samples are all positive vary by factors, not by
+  amounts, across seeds: they are judged on a **log scale** (scale "log": mean and s of ln value,
+  the tolerance a distance in ln units).
+* A metric is gated when it has a direction (DIRECTION, by name) and is not in UNGATED; a metric
+  without a direction can change but never fail.
 """
 
 from __future__ import annotations
@@ -36,18 +39,24 @@ from scipy.stats import t as student_t
 
 DETERMINISTIC = 1e-9
 ABS, REL = 1e-9, 1e-6
+FLOOR = 0.05
 ALPHA = 0.05
 
 # Which way is better, by metric name (first matching pattern wins); "none": no better way.
 DIRECTION = (
-    (r"^(learned_gamma|learned_beta|min_obstacle_distance_without_field)$", "none"),
+    # properties of the set-up, not of the method's quality
+    (r"^(learned_gamma|learned_beta|min_obstacle_distance_without_field)$|_r_ratio$|^landscape_|_unstable_steps$", "none"),
     (r"saturated", "lower"),
-    (r"_r_ratio$|^landscape_", "none"),
-    (r"(min_obstacle_distance|clearance|min_joint_limit_margin|safe_share|_ratio$|_share$|_spearman$)", "higher"),
-    (r"^mic_.*spectral_radius|(procrustes|rmse|error|cost|regret|violations|saturated)", "lower"),
+    (r"(min_obstacle_distance|min_distance|clearance|min_joint_limit_margin|safe_share|_ratio$|_share$|_spearman$)", "higher"),
+    (r"^mic_.*spectral_radius|(procrustes|rmse|error|cost|regret|violations)", "lower"),
 )
-# Reported but never gated: statistics that describe the set-up rather than the method's quality.
-UNGATED = {"learned_gamma", "learned_beta", "min_obstacle_distance_without_field", "final_cost_std"}
+# Reported but never gated: the spread of a spread, and copies of a gated metric.
+UNGATED = {
+    "final_cost_std",
+    "executed_clearance",  # min_obstacle_distance minus a constant
+    "mic_position_tracking_rmse",  # tracking_rmse of the executed reading
+    "mic_full_tracking_rmse",
+}
 
 
 def direction(metric: str) -> str:
@@ -69,40 +78,52 @@ def build(samples: dict[int, dict[str, float]]) -> dict[str, dict]:
             raise ValueError(f"seed {seed} has other metrics than seed {seeds[0]}")
     n = len(seeds)
     values = {name: np.array([samples[s][name] for s in seeds], dtype=float) for name in names}
-    gated = [name for name in names if name not in UNGATED]
-    k = float(student_t.ppf(1.0 - ALPHA / max(len(gated), 1), n - 1)) if n > 1 else math.inf
+    deterministic = all(np.ptp(v) <= DETERMINISTIC * abs(v.mean()) for v in values.values())
+    if not deterministic and n < 2:
+        raise ValueError("the metrics move with the seed, but there is one seed: a spread needs two or more")
+    gated = {name for name in names if name not in UNGATED and direction(name) != "none"}
+    k = None if deterministic else float(student_t.ppf(1.0 - ALPHA / max(len(gated), 1), n - 1))
     out = {}
     for name in names:
+        better = direction(name)
         v = values[name]
+        scale = "log" if not deterministic and better == "lower" and np.all(v > 0) else "linear"
+        if scale == "log":
+            v = np.log(v)
         mean = float(v.mean())
         std = float(v.std(ddof=1)) if n > 1 else 0.0
-        deterministic = bool(np.ptp(v) <= DETERMINISTIC * max(abs(mean), 1e-300))
         if deterministic:
             tolerance = ABS + REL * abs(mean)
-        elif n > 1:
-            tolerance = k * std * math.sqrt(1.0 + 1.0 / n) + REL * abs(mean) + ABS
         else:
-            raise ValueError(f"{name} moves with the seed, but there is one seed: a spread needs two or more")
+            spread = max(std, FLOOR * (1.0 if scale == "log" else abs(mean)))
+            tolerance = k * spread * math.sqrt(1.0 + 1.0 / n) + REL * abs(mean) + ABS
         out[name] = {
             "mean": mean,
             "std": std,
             "n": n,
-            "better": direction(name),
+            "better": better,
+            "scale": scale,
             "deterministic": deterministic,
-            "gated": name not in UNGATED,
+            "gated": name in gated,
             "tolerance": tolerance,
-            "k": None if deterministic else k,
+            "k": k,
         }
     return out
 
 
-def rule_text(n: int, gated: int) -> str:
-    k = float(student_t.ppf(1.0 - ALPHA / max(gated, 1), n - 1)) if n > 1 else math.inf
-    return (
-        f"deterministic (spread <= {DETERMINISTIC:g} of |mean| over the seeds): tolerance {ABS:g} + {REL:g} |mean|; "
-        f"otherwise k std sqrt(1 + 1/n) + {REL:g} |mean| + {ABS:g} with k = t(1 - {ALPHA:g}/{gated}, {n - 1}) = {k:.3g}; "
-        f"only a gated metric worse beyond its tolerance, or a missing one, fails"
-    )
+def rule_text(metrics: dict[str, dict]) -> str:
+    """The rule as applied to one file, in words."""
+    entry = next(iter(metrics.values()))
+    gated = sum(e["gated"] for e in metrics.values())
+    if entry["deterministic"]:
+        head = f"deterministic (no metric moves over the seeds): tolerance {ABS:g} + {REL:g} |mean|"
+    else:
+        head = (
+            f"by the spread over {entry['n']} seeds: k max(std, {FLOOR:g} |mean|) sqrt(1 + 1/n), with "
+            f"k = t(1 - {ALPHA:g}/{gated}, {entry['n'] - 1}) = {entry['k']:.3g}; errors and costs with positive "
+            f"samples on a log scale"
+        )
+    return head + "; only a gated metric worse beyond its tolerance, or a missing one, fails"
 
 
 def machine() -> dict[str, str]:
@@ -141,7 +162,6 @@ def commit() -> str:
 def document(samples: dict[int, dict[str, float]], configs: list[str], params: dict) -> dict:
     """The whole baseline file's content."""
     metrics = build(samples)
-    gated = sum(entry["gated"] for entry in metrics.values())
     return {
         "made": {
             "configs": configs,
@@ -150,7 +170,7 @@ def document(samples: dict[int, dict[str, float]], configs: list[str], params: d
             "machine": machine(),
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         },
-        "rule": rule_text(len(samples), gated),
+        "rule": rule_text(metrics),
         "metrics": metrics,
         "params": params,
     }

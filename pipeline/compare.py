@@ -1,7 +1,9 @@
 """`lamic compare`: a run's metrics against a statistical baseline, or several runs side by side.
 
 Two files, ``NEW BASELINE``: each metric of the baseline is judged by the tolerance the baseline
-stores for it (pipeline.baseline derives it from the spread over seeds):
+stores for it (pipeline.baseline derives it from the spread over seeds), on the metric's scale
+(``linear``, or ``log``: the mean and tolerance are of ln value, and the table shows the geometric
+mean and the tolerance as a factor):
 
 * ``within``: |new - mean| <= tolerance;
 * ``better`` or ``worse`` beyond it, by the metric's direction (lower or higher is better);
@@ -32,9 +34,13 @@ from pipeline.errors import LamicError
 DIRECTIONS = ("lower", "higher", "none")
 
 
+SCALES = ("linear", "log")
+
+
 @dataclass(frozen=True)
 class Reference:
-    """One metric of a baseline: its distribution over seeds and the tolerance derived from it."""
+    """One metric of a baseline: its distribution over seeds and the tolerance derived from it,
+    both on ``scale`` (for "log", of the metric's natural logarithm)."""
 
     mean: float
     std: float
@@ -42,6 +48,18 @@ class Reference:
     better: str
     tolerance: float
     gated: bool
+    scale: str = "linear"
+
+    @property
+    def centre(self) -> float:
+        """The baseline's value in the metric's own unit (the geometric mean on a log scale)."""
+        return math.exp(self.mean) if self.scale == "log" else self.mean
+
+    def offset(self, value: float) -> float:
+        """How far ``value`` lies from the mean, on the reference's scale."""
+        if self.scale == "linear":
+            return value - self.mean
+        return math.log(value) - self.mean if value > 0 else -math.inf
 
 
 @dataclass(frozen=True)
@@ -53,13 +71,13 @@ class Row:
 
     @property
     def delta(self) -> float | None:
-        return None if self.new is None or self.reference is None else self.new - self.reference.mean
+        return None if self.new is None or self.reference is None else self.new - self.reference.centre
 
     @property
     def delta_percent(self) -> float | None:
-        if self.delta is None or self.reference.mean == 0:
+        if self.delta is None or self.reference.centre == 0:
             return None
-        return 100.0 * self.delta / abs(self.reference.mean)
+        return 100.0 * self.delta / abs(self.reference.centre)
 
     @property
     def failed(self) -> bool:
@@ -113,6 +131,9 @@ def read_baseline(path: Path, data: dict | None = None) -> dict[str, Reference]:
         where = f"metrics.{key}"
         if not isinstance(entry, dict):
             raise LamicError(f"{path}: {where}: expected an object with mean, std, n, better, tolerance and gated")
+        scale = entry.get("scale", "linear")
+        if scale not in SCALES:
+            raise LamicError(f"{path}: {where}.scale is {scale!r}; expected one of {', '.join(SCALES)}")
         try:
             better, gated, n = entry["better"], entry["gated"], entry["n"]
             numbers = {name: _number(entry[name], path, f"{where}.{name}") for name in ("mean", "std", "tolerance")}
@@ -124,13 +145,13 @@ def read_baseline(path: Path, data: dict | None = None) -> dict[str, Reference]:
             raise LamicError(f"{path}: {where}: gated must be true or false and n a positive integer")
         if numbers["std"] < 0 or numbers["tolerance"] < 0:
             raise LamicError(f"{path}: {where}: std and tolerance must be >= 0")
-        out[key] = Reference(numbers["mean"], numbers["std"], n, better, numbers["tolerance"], gated)
+        out[key] = Reference(numbers["mean"], numbers["std"], n, better, numbers["tolerance"], gated, scale)
     return out
 
 
 def judge(new: float, ref: Reference) -> str:
     """within, better, worse or changed (see the module docstring)."""
-    delta = new - ref.mean
+    delta = ref.offset(new)
     if abs(delta) <= ref.tolerance:
         return "within"
     if ref.better == "none":
@@ -154,6 +175,12 @@ def _num(value: float | None, spec: str = ".6g") -> str:
     return "-" if value is None else format(value, spec)
 
 
+def _tolerance(ref: Reference | None) -> str:
+    if ref is None:
+        return "-"
+    return f"×{math.exp(ref.tolerance):.3g}" if ref.scale == "log" else format(ref.tolerance, ".4g")
+
+
 def _table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
     lines = ["  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in [header, *rows]]
@@ -167,15 +194,15 @@ def format_rows(rows: list[Row]) -> str:
         ref = r.reference
         verdict = r.verdict if ref is None or ref.gated or r.verdict in ("within", "missing") else f"{r.verdict} (not gated)"
         body.append([
-            r.metric, _num(r.new), _num(None if ref is None else ref.mean), _num(r.delta, "+.4g"),
-            _num(r.delta_percent, "+.2f"), _num(None if ref is None else ref.tolerance, ".4g"), verdict,
+            r.metric, _num(r.new), _num(None if ref is None else ref.centre), _num(r.delta, "+.4g"),
+            _num(r.delta_percent, "+.2f"), _tolerance(ref), verdict,
         ])
     return _table(["metric", "new", "baseline", "Δ", "Δ %", "tolerance", "verdict"], body)
 
 
 def side_by_side(paths: list[Path]) -> str:
     """Several files' metrics in columns, with the change from the first to the last."""
-    tables = [read_metrics(p) if not is_baseline(_read(p)) else {k: r.mean for k, r in read_baseline(p).items()} for p in paths]
+    tables = [read_metrics(p) if not is_baseline(_read(p)) else {k: r.centre for k, r in read_baseline(p).items()} for p in paths]
     metrics = list(dict.fromkeys(key for table in tables for key in table))
     rows = []
     for key in metrics:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
+import scipy.stats
 
 from pipeline import baseline
 from pipeline.compare import Reference, judge
@@ -143,13 +145,25 @@ def test_a_metric_that_does_not_move_with_the_seed_gets_a_tight_tolerance():
 
 
 def test_a_stochastic_metric_gets_a_prediction_interval_from_its_spread():
-    values = [1.0, 1.2, 0.9, 1.1, 1.3]
-    samples = {s: {"final_cost_mean": v, "min_obstacle_distance": 0.05} for s, v in enumerate(values)}
-    built = baseline.build(samples)["final_cost_mean"]
-    std = float(__import__("numpy").std(values, ddof=1))
-    k = float(__import__("scipy").stats.t.ppf(1 - baseline.ALPHA / 2, 4))  # 2 gated metrics
-    assert not built["deterministic"] and built["better"] == "lower"
-    assert built["tolerance"] == pytest.approx(k * std * math.sqrt(1.2), rel=1e-5)
+    costs = [1.0, 1.2, 0.9, 1.1, 1.3]  # an error (lower is better) with positive samples: log scale
+    distances = [0.05, 0.05, 0.05, 0.05, 0.05]  # constant over the seeds, but its config is not
+    samples = {s: {"final_cost_mean": c, "min_obstacle_distance": d} for s, (c, d) in enumerate(zip(costs, distances))}
+    built = baseline.build(samples)
+    k = float(scipy.stats.t.ppf(1 - baseline.ALPHA / 2, 4))  # 2 gated metrics, 5 seeds
+    cost = built["final_cost_mean"]
+    assert cost["scale"] == "log" and not cost["deterministic"] and cost["better"] == "lower"
+    assert cost["mean"] == pytest.approx(np.mean(np.log(costs)), rel=1e-12)
+    assert cost["tolerance"] == pytest.approx(k * np.std(np.log(costs), ddof=1) * math.sqrt(1.2), rel=1e-5)
+    distance = built["min_obstacle_distance"]
+    # no spread over five seeds is not trusted: the floor, 5 % of the mean, stands in for it
+    assert distance["scale"] == "linear" and not distance["deterministic"]
+    assert distance["tolerance"] == pytest.approx(k * baseline.FLOOR * 0.05 * math.sqrt(1.2), rel=1e-5)
+
+
+def test_a_log_scale_metric_is_judged_by_factors():
+    ref = Reference(math.log(0.01), 0.3, 5, "lower", math.log(2.0), True, "log")
+    assert judge(0.019, ref) == "within" and judge(0.021, ref) == "worse"
+    assert judge(0.0051, ref) == "within" and judge(0.0049, ref) == "better" and judge(0.0, ref) == "better"
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,7 @@ from pipeline.core import fields
 pytestmark = pytest.mark.gate
 
 ARM, TOY = "configs/icub_transport.yaml", "configs/toy.yaml"
-OUTSIDE_SEED = 7  # not among the baseline's seeds 0-4
+OUTSIDE_SEED = 10  # the first seed after the baseline's 0-9, fixed before any run
 
 
 def _arm(root, *sets: str):

@@ -13,6 +13,10 @@ import numpy as np
 
 # Below this relative size |(o - x) x xd| counts as zero: o - x and xd are parallel.
 _PARALLEL = 1e-12
+# Below this relative size (|sin phi| < 1e-2), |a x xd|^2 from Lagrange's identity has lost too many
+# digits to cancellation (its relative error is eps / sin^2 phi), so it is recomputed from the
+# cross product itself, whose relative error is eps / |sin phi|.
+_CANCELLATION = 1e-2
 
 
 def _check_dims(x: np.ndarray, xd: np.ndarray | None, o: np.ndarray) -> None:
@@ -32,7 +36,10 @@ def fajen(
     orthogonal to the motion, scaled to |xd|. The path therefore turns away from the obstacle.
 
     phi (13) is computed as atan2(|a x xd|, a . xd), with |a x xd|^2 = |a|^2 |xd|^2 - (a . xd)^2
-    (Lagrange's identity), which holds in 2-D and 3-D alike and is cheap for small batches.
+    (Lagrange's identity), which holds in 2-D and 3-D alike and is cheap for small batches. Near
+    phi = 0 and phi = pi that difference cancels (at phi = pi - 1e-8 it is pure rounding, and p,
+    which stays near gamma |xd| pi exp(-beta pi) there, came out halved), so where
+    |sin phi| < 1e-2 |a x xd| is taken from the cross product instead.
 
     As printed, (12) acts for every phi in [0, pi], also once the obstacle is behind the motion;
     the field is then continuous in phi across pi/2. It is exactly zero where
@@ -71,6 +78,9 @@ def fajen(
     speed2 = (xd * xd).sum(axis=-1)
     scale2 = (a * a).sum(axis=-1) * speed2
     across2 = scale2 - along * along
+    near = across2 < _CANCELLATION**2 * scale2
+    if near.any():
+        across2 = np.where(near, _cross_norm2(a, xd), across2)
     active = across2 > _PARALLEL**2 * scale2
     if cutoff:
         active &= along > 0
@@ -78,6 +88,15 @@ def fajen(
     phi = np.arctan2(across, along)
     gain = np.where(active, gamma * phi * np.exp(-beta * phi) / across, 0.0)
     return gain[..., None] * (xd * along[..., None] - a * speed2[..., None])
+
+
+def _cross_norm2(a: np.ndarray, xd: np.ndarray) -> np.ndarray:
+    """|a x xd|^2 from the cross product, shape of the broadcast leading dimensions."""
+    if a.shape[-1] == 2:
+        c = a[..., 0] * xd[..., 1] - a[..., 1] * xd[..., 0]
+        return c * c
+    c = np.cross(a, xd)
+    return (c * c).sum(axis=-1)
 
 
 def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.ndarray:

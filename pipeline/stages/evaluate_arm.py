@@ -5,7 +5,9 @@ The executed end-effector path (control) is compared, time-indexed, with the dem
 
 * ``procrustes`` (Algorithm 1) and ``rmse`` (m);
 * ``min_obstacle_distance`` (m) of the executed path, and ``min_obstacle_distance_without_field``
-  of the CDMP reproduced without the obstacle;
+  of the CDMP reproduced without the obstacle; ``executed_clearance`` (m), the first minus the
+  safety radius; ``cdmp_reproduction_error`` (rad), the largest joint error of that CDMP against
+  the fused mean;
 * ``joint_limit_violations``: samples x joints of the executed q outside the URDF limits, and
   ``min_joint_limit_margin`` (rad, negative for a violation);
 * ``tracking_rmse`` (rad): executed q against the reference; ``goal_error`` (m): executed final
@@ -44,6 +46,7 @@ UNITS = {
     "min_obstacle_distance": "m",
     "min_obstacle_distance_without_field": "m",
     "executed_clearance": "m",
+    "cdmp_reproduction_error": "rad",
     "joint_limit_violations": "1",
     "min_joint_limit_margin": "rad",
     "tracking_rmse": "rad",
@@ -80,6 +83,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "min_obstacle_distance": closest,
         "min_obstacle_distance_without_field": float(cdmp.array("rollouts/none/min_distance", ())),
         "executed_clearance": closest - safety,
+        "cdmp_reproduction_error": float(cdmp.attrs["reproduction_max_error_rad"]),
         "joint_limit_violations": int(np.sum(margin < 0)),
         "min_joint_limit_margin": float(margin.min()),
         "tracking_rmse": float(control.attrs["tracking_rmse"]),

@@ -1,0 +1,507 @@
+"""Contracts of the runner (pipeline/runner.py): why a stage is fresh or not, the lock, and what
+execute() refuses.
+
+Every test works on its own copy of one toy run made once per module through the runner's API
+(companions off and a one-point scan, so it takes about two seconds).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import pytest
+
+from pipeline import __version__, artifacts, runner
+from pipeline.artifacts import TMP_MARK, Artifact, write_artifact
+from pipeline.config import load_config, section_dump
+from pipeline.errors import LamicError, StageOrderError
+from pipeline.stages import ARM
+
+REPO = Path(__file__).resolve().parents[1]
+BASE = ["report.setups=[]", "scan.bumps=[0.05]", "scan.durations=[0.2]"]
+ORDER = ["demos", "train-cdmp", "evaluate", "scan", "report"]
+OUTPUT = {"demos": "demos.h5", "train-cdmp": "cdmp.h5", "evaluate": "metrics.h5", "scan": "scan.h5", "report": "report.h5"}
+
+
+def config(root: Path, *more: str, name: str = "toy.yaml"):
+    return load_config(root / "configs" / name, [*BASE, *more])
+
+
+def run_stages(root: Path, cfg, names=None) -> None:
+    paths = runner.Paths(root, cfg.run.name)
+    with runner.locked(paths):
+        for stage in runner.pipeline_for(cfg).values():
+            if names is None or stage.name in names:
+                runner.execute(stage, cfg, paths, cfg.source)
+
+
+def states(root: Path, cfg) -> dict[str, tuple[str, str]]:
+    return {name: (s.state, s.reason) for name, s in runner.statuses(cfg, runner.Paths(root, cfg.run.name)).items()}
+
+
+FRESH = ("fresh", "")
+
+
+@pytest.fixture(scope="module")
+def done(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("toy_run")
+    (root / "configs").mkdir()
+    shutil.copy(REPO / "configs" / "toy.yaml", root / "configs" / "toy.yaml")
+    run_stages(root, config(root))
+    return root
+
+
+@pytest.fixture
+def work(done, tmp_path) -> Path:
+    root = tmp_path / "w"
+    shutil.copytree(done, root)
+    return root
+
+
+def run_file(root: Path, stage: str) -> Path:
+    return root / "runs" / "toy" / OUTPUT[stage]
+
+
+# --- fresh --------------------------------------------------------------------------------------
+
+
+def test_after_a_run_every_stage_is_fresh_in_pipeline_order_with_its_content_hash(work):
+    cfg = config(work)
+    got = runner.statuses(cfg, runner.Paths(work, "toy"))
+    assert list(got) == ORDER == list(runner.pipeline_for(cfg))  # the toy has no fit or fuse
+    for name, status in got.items():
+        assert (status.state, status.reason, status.fresh) == ("fresh", "", True)
+        assert status.content == Artifact(run_file(work, name), name).attrs["content_sha256"]
+
+
+def test_touch_comments_blank_lines_and_key_order_change_nothing(work):
+    for path in [*(work / "runs" / "toy").glob("*.h5"), *(work / "reports" / "toy").iterdir()]:
+        os.utime(path, (time.time() + 100, time.time() + 100))
+    source = work / "configs" / "toy.yaml"
+    sections = source.read_text().split("\n\n")
+    source.write_text("# a new comment\n\n\n" + "\n\n".join(reversed(sections)) + "\n# trailing comment\n")
+    assert states(work, config(work)) == dict.fromkeys(ORDER, FRESH)
+
+
+def test_an_explicit_default_is_the_same_config_as_an_omitted_one(work):
+    assert states(work, config(work, "train_cdmp.kv=40.0")) != dict.fromkeys(ORDER, FRESH)  # kv is None by default
+    assert states(work, config(work, "train_cdmp.fields.fajen.cutoff=false", "evaluate.n_samples=101")) == dict.fromkeys(ORDER, FRESH)
+
+
+# --- config and seed ----------------------------------------------------------------------------
+
+
+def test_a_config_change_names_every_changed_key_with_old_and_new_values(work):
+    got = states(work, config(work, "train_cdmp.kp=401.0", "train_cdmp.alpha=4.5"))
+    changed = "config changed: train_cdmp.alpha (4.0 -> 4.5), train_cdmp.kp (400.0 -> 401.0)"
+    assert got == {
+        "demos": FRESH,
+        "train-cdmp": ("stale", changed),
+        "evaluate": ("stale", "upstream train-cdmp is stale"),
+        "scan": ("stale", changed),  # the scan reads train_cdmp too
+        "report": ("stale", "upstream train-cdmp is stale"),
+    }
+
+
+@pytest.mark.parametrize(
+    ("override", "reason"),
+    [
+        ("train_cdmp.kv=40.0", "train_cdmp.kv (null -> 40.0)"),
+        ("train_cdmp.fields.fajen.cutoff=true", "train_cdmp.fields.fajen.cutoff (false -> true)"),
+        ("train_cdmp.fields.khatib=null", 'train_cdmp.fields.khatib ({"eta": 0.12, "rho0": 0.15} -> null)'),
+        ("obstacle.safety_radius=0.06", "obstacle.safety_radius (0.05 -> 0.06)"),
+    ],
+)
+def test_a_key_added_removed_or_nested_is_named_by_its_dotted_path(work, override, reason):
+    assert states(work, config(work, override))["train-cdmp"] == ("stale", f"config changed: {reason}")
+
+
+def test_a_section_a_stage_does_not_read_leaves_it_fresh(work):
+    got = states(work, config(work, "evaluate.n_samples=51"))
+    assert got == {
+        "demos": FRESH,
+        "train-cdmp": FRESH,
+        "evaluate": ("stale", "config changed: evaluate.n_samples (101 -> 51)"),
+        "scan": ("stale", "config changed: evaluate.n_samples (101 -> 51)"),
+        "report": ("stale", "upstream evaluate is stale"),
+    }
+    got = states(work, config(work, "scan.bumps=[0.04]"))
+    assert got == {**dict.fromkeys(ORDER[:3], FRESH), "scan": ("stale", "config changed: scan.bumps ([0.05] -> [0.04])"),
+                   "report": ("stale", "upstream scan is stale")}
+    assert states(work, config(work, "report.dpi=100"))["report"] == ("stale", "config changed: report.dpi (120 -> 100)")
+
+
+def test_a_seed_change_makes_only_stochastic_stages_stale(work):
+    cfg = config(work, "run.seed=1")
+    got = states(work, cfg)
+    assert got == {
+        "demos": ("stale", "run.seed changed (0 -> 1)"),  # demos is stochastic
+        "train-cdmp": ("stale", "upstream demos is stale"),
+        "evaluate": ("stale", "upstream demos is stale"),
+        "scan": FRESH,  # draws nothing and reads no stochastic stage
+        "report": ("stale", "upstream demos is stale"),
+    }
+    # The toy's demos draws no random numbers: rerun for seed 1 it gives the same content, so
+    # nothing downstream needs to run again.
+    before = runner.statuses(config(work), runner.Paths(work, "toy"))["demos"].content
+    run_stages(work, cfg, {"demos"})
+    assert Artifact(run_file(work, "demos"), "demos").attrs["seed"] == 1
+    assert runner.statuses(cfg, runner.Paths(work, "toy"))["demos"].content == before
+    assert states(work, cfg) == dict.fromkeys(ORDER, FRESH)
+    assert states(work, config(work))["demos"] == ("stale", "run.seed changed (1 -> 0)")
+
+
+def test_a_rerun_upstream_with_new_content_makes_its_consumer_stale(work):
+    cfg = config(work, "demos.bump=0.06")
+    run_stages(work, cfg, {"demos"})
+    got = states(work, cfg)
+    assert got["demos"] == FRESH
+    assert got["train-cdmp"] == ("stale", "input demos.h5 changed since this stage ran")
+    assert got["evaluate"] == ("stale", "config changed: demos.bump (0.05 -> 0.06)")  # evaluate reads demos too
+
+
+# --- the artifact itself ------------------------------------------------------------------------
+
+
+def test_a_missing_artifact_and_what_depends_on_it(work):
+    run_file(work, "train-cdmp").unlink()
+    got = runner.statuses(config(work), runner.Paths(work, "toy"))
+    assert (got["train-cdmp"].state, got["train-cdmp"].reason) == ("missing", f"{run_file(work, 'train-cdmp')} does not exist")
+    assert got["train-cdmp"].content == "" and not got["train-cdmp"].fresh
+    assert (got["evaluate"].state, got["evaluate"].reason) == ("stale", "upstream train-cdmp is missing")
+    assert (got["report"].state, got["report"].reason) == ("stale", "upstream train-cdmp is missing")
+    assert got["demos"].fresh and got["scan"].fresh
+
+
+def test_an_incomplete_artifact_says_so_without_its_path(work):
+    with h5py.File(run_file(work, "train-cdmp"), "r+") as f:
+        del f.attrs["complete"]
+    got = states(work, config(work))
+    assert got["train-cdmp"] == ("incomplete", "incomplete (the writer was interrupted); rerun stage train-cdmp")
+    assert got["evaluate"] == ("stale", "upstream train-cdmp is incomplete")
+
+
+@pytest.mark.parametrize("edit", ["data", "units", "add", "remove", "attr"])
+def test_an_artifact_modified_after_it_was_written_is_stale_and_offers_no_content(work, edit):
+    path = run_file(work, "train-cdmp")
+    with h5py.File(path, "r+") as f:
+        first = []
+        f.visititems(lambda n, o: first.append(n) if isinstance(o, h5py.Dataset) and o.dtype.kind == "f" and o.size > 0 else None)
+        target = first[0]
+        if edit == "data":
+            values = f[target][()]
+            f[target][...] = values + 1.0
+        elif edit == "units":
+            f[target].attrs["units"] = "furlong"
+        elif edit == "add":
+            f.create_dataset("extra", data=[1.0]).attrs["units"] = "m"
+        elif edit == "remove":
+            del f[target]
+        else:
+            f.attrs["tau"] = 123.0
+    status = runner.statuses(config(work), runner.Paths(work, "toy"))
+    assert (status["train-cdmp"].state, status["train-cdmp"].reason) == ("stale", "cdmp.h5 was modified after it was written")
+    assert status["train-cdmp"].content == ""
+    assert (status["evaluate"].state, status["evaluate"].reason) == ("stale", "upstream train-cdmp is stale")
+
+
+def test_an_artifact_of_another_lamic_version_is_stale_but_keeps_its_content(work):
+    path = run_file(work, "scan")
+    digest = Artifact(path, "scan").attrs["content_sha256"]
+    with h5py.File(path, "r+") as f:
+        f.attrs["lamic_version"] = "0.0.1"
+    status = runner.statuses(config(work), runner.Paths(work, "toy"))["scan"]
+    assert (status.state, status.reason, status.content) == ("stale", f"written by lamic 0.0.1, this is {__version__}", digest)
+
+
+# --- report files -------------------------------------------------------------------------------
+
+
+def test_a_missing_or_changed_report_file_makes_its_stage_stale(work):
+    metrics = work / "reports" / "toy" / "metrics.json"
+    assert Artifact(run_file(work, "evaluate"), "evaluate").files == {
+        "reports/toy/metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()
+    }
+    original = metrics.read_bytes()
+    metrics.write_bytes(original + b" ")
+    got = states(work, config(work))
+    assert got["evaluate"] == ("stale", "reports/toy/metrics.json was changed after it was written")
+    assert got["report"] == ("stale", "upstream evaluate is stale")
+    metrics.unlink()
+    assert states(work, config(work))["evaluate"] == ("stale", "reports/toy/metrics.json is missing")
+    metrics.write_bytes(original)
+    assert states(work, config(work)) == dict.fromkeys(ORDER, FRESH)
+    (work / "reports" / "toy" / "table1.md").unlink()
+    assert states(work, config(work))["report"] == ("stale", "reports/toy/table1.md is missing")
+
+
+# --- execute ------------------------------------------------------------------------------------
+
+
+def test_execute_refuses_a_stage_whose_input_is_missing_and_writes_nothing(work):
+    cfg = config(work)
+    run_file(work, "demos").unlink()
+    before = run_file(work, "train-cdmp").read_bytes()
+    stage = runner.pipeline_for(cfg)["train-cdmp"]
+    with runner.locked(runner.Paths(work, "toy")), pytest.raises(StageOrderError) as err:
+        runner.execute(stage, cfg, runner.Paths(work, "toy"), "CFG.yaml")
+    assert str(err.value) == (
+        f"stage train-cdmp needs demos, which is missing ({run_file(work, 'demos')} does not exist); "
+        "run `lamic demos --config CFG.yaml` or `lamic run --config CFG.yaml` first"
+    )
+    assert run_file(work, "train-cdmp").read_bytes() == before
+
+
+def test_execute_refuses_a_stage_whose_input_is_stale(work):
+    cfg = config(work, "train_cdmp.kp=401.0")
+    stage = runner.pipeline_for(cfg)["evaluate"]
+    before = (work / "reports" / "toy" / "metrics.json").read_bytes()
+    with pytest.raises(StageOrderError) as err:
+        runner.execute(stage, cfg, runner.Paths(work, "toy"), "c.yaml")
+    assert str(err.value).startswith(
+        "stage evaluate needs train-cdmp, which is stale (config changed: train_cdmp.kp (400.0 -> 401.0)); "
+    )
+    assert (work / "reports" / "toy" / "metrics.json").read_bytes() == before
+
+
+def test_execute_trusts_the_callers_statuses_of_the_moment(work):
+    cfg = config(work)
+    paths = runner.Paths(work, "toy")
+    upstream = runner.statuses(cfg, paths)
+    upstream["demos"] = runner.Status("demos", "stale", "said so by the caller")
+    with pytest.raises(StageOrderError, match=r"needs demos, which is stale \(said so by the caller\)"):
+        runner.execute(runner.pipeline_for(cfg)["train-cdmp"], cfg, paths, "c.yaml", upstream=upstream)
+
+
+def test_execute_records_its_sections_inputs_seed_and_report_files(work):
+    cfg = config(work)
+    paths = runner.Paths(work, "toy")
+    current = runner.statuses(cfg, paths)
+    (work / "reports" / "toy" / "metrics.json").unlink()
+    out, result = runner.execute(runner.pipeline_for(cfg)["evaluate"], cfg, paths, "c.yaml")
+    art = Artifact(out, "evaluate")
+    assert out == run_file(work, "evaluate")
+    assert art.config == section_dump(cfg, ("obstacle", "demos", "evaluate")) and art.config["evaluate"] == {"n_samples": 101}
+    assert art.inputs == {"demos.h5": current["demos"].content, "cdmp.h5": current["train-cdmp"].content}
+    assert art.attrs["seed"] == 0
+    metrics = work / "reports" / "toy" / "metrics.json"
+    assert art.files == {"reports/toy/metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()}
+    assert metrics.read_bytes() == result.files["metrics.json"]
+    # the same computation again: the same content, so its consumer stays fresh
+    assert art.attrs["content_sha256"] == current["evaluate"].content
+    assert states(work, cfg) == dict.fromkeys(ORDER, FRESH)
+
+
+def test_a_rerun_with_other_content_makes_the_consumer_stale(work):
+    cfg = config(work, "train_cdmp.kp=401.0")
+    paths = runner.Paths(work, "toy")
+    runner.execute(runner.pipeline_for(cfg)["train-cdmp"], cfg, paths, "c.yaml")
+    got = states(work, cfg)
+    assert got["train-cdmp"] == FRESH
+    assert got["evaluate"] == ("stale", "input cdmp.h5 changed since this stage ran")
+    assert Artifact(run_file(work, "train-cdmp"), "train-cdmp").config["train_cdmp"]["kp"] == 401.0
+
+
+def _interrupt(seconds):
+    raise KeyboardInterrupt
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="bug: execute() publishes a stage's report files (metrics.json) before its artifact, so an "
+    "interrupted or refused artifact write leaves the new metrics.json published beside the old "
+    "metrics.h5 (DESIGN.md: report files are published only after the artifact is accepted; README: "
+    "'interrupted ... nothing written')",
+)
+def test_an_interrupted_stage_publishes_none_of_its_report_files(work, monkeypatch):
+    cfg = config(work, "evaluate.n_samples=51")  # other metrics than the run on disk
+    metrics = work / "reports" / "toy" / "metrics.json"
+    before = metrics.read_bytes()
+    monkeypatch.setenv(artifacts.HOLD_ENV, str(work / "held"))
+    monkeypatch.setattr(artifacts.time, "sleep", _interrupt)  # Ctrl-C half-way through the artifact
+    with pytest.raises(KeyboardInterrupt):
+        runner.execute(runner.pipeline_for(cfg)["evaluate"], cfg, runner.Paths(work, "toy"), "c.yaml")
+    assert Artifact(run_file(work, "evaluate"), "evaluate").config["evaluate"] == {"n_samples": 101}  # old artifact kept
+    assert metrics.read_bytes() == before
+
+
+# --- external files (arm: demos.path) -----------------------------------------------------------
+
+
+def _arm_with_file(tmp_path: Path, csv: str = "demos.csv"):
+    (tmp_path / "configs").mkdir(exist_ok=True)
+    shutil.copy(REPO / "configs" / "icub_transport.yaml", tmp_path / "configs" / "arm.yaml")
+    return load_config(tmp_path / "configs" / "arm.yaml", [f"demos={{kind: file, path: {csv}}}", "run.name=arm", "report.seeds=[]"])
+
+
+def test_a_config_path_is_an_input_of_the_stages_that_read_it(tmp_path):
+    cfg = _arm_with_file(tmp_path)
+    path = (tmp_path / "configs" / "demos.csv").resolve()
+    stages = runner.pipeline_for(cfg)
+    assert list(stages) == [s.name for s in ARM]
+    assert runner.external_files(stages["demos"], cfg) == {"demos.path": path}
+    assert all(runner.external_files(s, cfg) == {} for name, s in stages.items() if name not in ("demos",))
+    paths = runner.Paths(tmp_path, "arm")
+    with pytest.raises(LamicError) as err:
+        runner.execute(stages["demos"], cfg, paths, "c.yaml")
+    assert str(err.value) == f"{cfg.source}: demos.path: {path} does not exist"
+    path.mkdir()  # there, but no file to read
+    with pytest.raises(LamicError) as err:
+        runner.execute(stages["demos"], cfg, paths, "c.yaml")
+    assert str(err.value) == f"{cfg.source}: demos.path: {path} cannot be read"
+    assert not (paths.runs / "demos.h5").exists()
+
+
+def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
+    cfg = _arm_with_file(tmp_path)
+    csv = tmp_path / "configs" / "demos.csv"
+    csv.write_text("t,q\n0,0\n")
+    stage = runner.pipeline_for(cfg)["demos"]
+    paths = runner.Paths(tmp_path, "arm")
+    write_artifact(
+        paths.output(stage), stage="demos", config=section_dump(cfg, stage.sections),
+        inputs={str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest()}, seed=cfg.run.seed,
+        datasets={"t": artifacts.Data([0.0, 1.0], "s")},
+    )
+    assert runner.stage_status(stage, cfg, paths, {}) == runner.Status("demos", "fresh", "", Artifact(paths.output(stage), "demos").attrs["content_sha256"])
+    csv.write_text("t,q\n0,1\n")
+    status = runner.stage_status(stage, cfg, paths, {})
+    assert (status.state, status.reason) == ("stale", f"input file {csv.resolve()} changed or is missing")
+    csv.unlink()
+    assert runner.stage_status(stage, cfg, paths, {}).reason == f"input file {csv.resolve()} changed or is missing"
+
+
+# --- companions ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def with_companion(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("toy_companion")
+    (root / "configs").mkdir()
+    text = (REPO / "configs" / "toy.yaml").read_text()
+    (root / "configs" / "toy.yaml").write_text(text.replace("setups: [toy_straight.yaml]", "setups: [other.yaml]"))
+    (root / "configs" / "other.yaml").write_text(text.replace("name: toy ", "name: toy_other ").replace("bump: 0.05", "bump: 0.08"))
+    other = load_config(root / "configs" / "other.yaml", ["report.setups=[]"])
+    run_stages(root, other, {"demos", "train-cdmp", "evaluate"})
+    run_stages(root, companion_config(root))
+    return root
+
+
+def companion_config(root: Path, *more: str):
+    return load_config(root / "configs" / "toy.yaml", ["scan.bumps=[0.05]", "scan.durations=[0.2]", *more])
+
+
+def test_a_companion_rerun_with_other_content_makes_the_report_stale(with_companion, tmp_path):
+    root = tmp_path / "w"
+    shutil.copytree(with_companion, root)
+    cfg = companion_config(root)
+    assert states(root, cfg) == dict.fromkeys(ORDER, FRESH)
+    report = Artifact(run_file(root, "report"), "report")
+    other = runner.statuses(runner.companions(cfg)[0], runner.Paths(root, "toy_other"))["evaluate"]
+    assert report.inputs["companion:toy_other"] == other.content
+    other_file = root / "configs" / "other.yaml"
+    other_file.write_text(other_file.read_text().replace("bump: 0.08", "bump: 0.07"))
+    assert states(root, cfg)["report"] == ("stale", "companion run toy_other: evaluate is stale")
+    run_stages(root, runner.companions(cfg)[0], {"demos", "train-cdmp", "evaluate"})
+    assert states(root, cfg)["report"] == ("stale", "companion run toy_other: evaluate changed since this stage ran")
+    shutil.rmtree(root / "runs" / "toy_other")
+    with pytest.raises(StageOrderError, match="needs companion run toy_other, whose evaluate is missing"):
+        runner.execute(runner.pipeline_for(cfg)["report"], cfg, runner.Paths(root, "toy"), "c.yaml")
+
+
+def test_a_recorded_companion_the_config_no_longer_names_makes_the_report_stale(work):
+    cfg = config(work)
+    path = run_file(work, "report")
+    art = Artifact(path, "report")
+    write_artifact(path, stage="report", config=art.config, inputs={**art.inputs, "companion:ghost": "0" * 64},
+                   seed=0, datasets={}, files=art.files)
+    assert states(work, cfg)["report"] == ("stale", "its companion runs changed")
+
+
+def test_a_set_up_with_this_runs_name_is_refused(work):
+    (work / "configs" / "twin.yaml").write_text((work / "configs" / "toy.yaml").read_text())
+    cfg = load_config(work / "configs" / "toy.yaml", ["report.setups=[twin.yaml]", *BASE[1:]])
+    with pytest.raises(LamicError) as err:
+        runner.execute(runner.pipeline_for(cfg)["report"], cfg, runner.Paths(work, "toy"), "c.yaml")
+    assert str(err.value) == f"{cfg.source}: report.setups: {work / 'configs' / 'twin.yaml'} has this run's name 'toy'"
+
+
+# --- the lock -----------------------------------------------------------------------------------
+
+
+def test_the_lock_refuses_a_second_holder_naming_the_first_and_is_released_on_exit(tmp_path):
+    paths = runner.Paths(tmp_path, "toy")
+    paths.runs.mkdir(parents=True)
+    (paths.runs / ".lock").write_text("123456789012")  # a longer pid left by an earlier holder
+    with runner.locked(paths):
+        assert (paths.runs / ".lock").read_text() == str(os.getpid())
+        with pytest.raises(LamicError) as err:
+            with runner.locked(paths):
+                pytest.fail("a second holder got the lock")
+        assert str(err.value) == f"{paths.runs}: in use by lamic process {os.getpid()}; wait for it to finish"
+    with runner.locked(paths):  # released
+        pass
+
+
+def test_the_lock_is_released_when_its_holder_dies_and_the_next_holder_cleans_its_temp_files(tmp_path):
+    paths = runner.Paths(tmp_path, "toy")
+    marker = tmp_path / "held"
+    code = (
+        "import time\nfrom pathlib import Path\nfrom pipeline import runner\n"
+        f"p = runner.Paths(Path({str(tmp_path)!r}), 'toy')\n"
+        "with runner.locked(p):\n"
+        "    (p.runs / 'demos.h5.tmp-1').write_text('half')\n"
+        "    p.reports.mkdir(parents=True, exist_ok=True)\n"
+        "    (p.reports / 'metrics.json.tmp-1').write_text('half')\n"
+        f"    Path({str(marker)!r}).touch()\n"
+        "    time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while not marker.exists():
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        with pytest.raises(LamicError, match=f"in use by lamic process {proc.pid}; wait for it to finish"):
+            with runner.locked(paths):
+                pass
+        # a refused command removes nothing: those temp files are the holder's work in progress
+        assert (paths.runs / "demos.h5.tmp-1").exists() and (paths.reports / "metrics.json.tmp-1").exists()
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    with runner.locked(paths):
+        assert not (paths.runs / "demos.h5.tmp-1").exists()
+        assert not (paths.reports / "metrics.json.tmp-1").exists()
+
+
+def test_the_lock_holder_removes_temp_files_in_runs_and_reports_and_nothing_else(tmp_path):
+    paths = runner.Paths(tmp_path, "toy")
+    paths.runs.mkdir(parents=True)
+    paths.reports.mkdir(parents=True)
+    strays = [paths.runs / f"cdmp.h5{TMP_MARK}4242", paths.reports / f"metrics.json{TMP_MARK}17", paths.reports / f"fig4_toy.png{TMP_MARK}9"]
+    keep = [paths.runs / "cdmp.h5", paths.reports / "metrics.json", paths.reports / "notes.txt", tmp_path / "runs" / f"x.h5{TMP_MARK}1"]
+    for path in [*strays, *keep]:
+        path.write_text("x")
+    with runner.locked(paths):
+        assert [p for p in strays if p.exists()] == []
+        assert all(p.exists() for p in keep)  # another run's folder is not this holder's
+
+
+def test_the_lock_needs_no_reports_folder_and_says_when_the_run_folder_cannot_be_made(tmp_path):
+    paths = runner.Paths(tmp_path, "toy")
+    with runner.locked(paths):
+        assert (paths.runs / ".lock").exists() and not paths.reports.exists()
+    (tmp_path / "blocked").write_text("a file where runs/ should be")
+    bad = runner.Paths(tmp_path / "blocked", "toy")
+    with pytest.raises(LamicError, match="cannot create the run folder"):
+        with runner.locked(bad):
+            pass
