@@ -161,6 +161,7 @@ def test_a_units_edit_in_the_file_changes_the_recomputed_hash(tmp_path):
     "other",
     [
         pytest.param({"data": datasets(t=Data(np.linspace(0.0, 1.0, 4).astype(np.float32), "s"))}, id="dtype"),
+        pytest.param({"data": datasets(n=Data(np.array([1, 2, -3], dtype=np.int32).view(np.uint32), "1"))}, id="dtype-same-bytes"),
         pytest.param({"data": datasets(**{"group/x": Data(np.arange(8.0).reshape(2, 4), "m")})}, id="shape-same-bytes"),
         pytest.param({"data": {"t": Data(np.linspace(0.0, 1.0, 4), "s"), "group/y": Data(np.arange(8.0).reshape(4, 2), "m")}}, id="name"),
         pytest.param({"data": datasets(extra=Data(np.zeros(1), "1"))}, id="one-more-dataset"),
@@ -173,7 +174,8 @@ def test_a_units_edit_in_the_file_changes_the_recomputed_hash(tmp_path):
     ],
 )
 def test_what_was_computed_is_part_of_the_content_hash(tmp_path, other):
-    assert publish(tmp_path / "a.h5", **other) != publish(tmp_path / "b.h5")
+    reference = {"data": datasets(n=Data(np.array([1, 2, -3], dtype=np.int32), "1"))} if "n" in other.get("data", {}) else {}
+    assert publish(tmp_path / "a.h5", **other) != publish(tmp_path / "b.h5", **reference)
 
 
 def test_seed_timestamps_and_version_are_not_content(tmp_path):
@@ -209,10 +211,10 @@ def test_an_extra_attribute_round_trips_to_the_same_hash(tmp_path):
     assert Artifact(path, "demos").content_hash() == digest == Artifact(path, "demos").attrs["content_sha256"]
 
 
-@pytest.mark.parametrize("edit", ["add", "remove", "rename", "reshape", "retype"])
+@pytest.mark.parametrize("edit", ["add", "remove", "rename", "reshape", "retype", "reinterpret"])
 def test_a_dataset_added_removed_or_changed_in_the_file_changes_the_hash(tmp_path, edit):
     path = tmp_path / "a.h5"
-    digest = publish(path)
+    digest = publish(path, data=datasets(n=Data(np.array([1, 2, -3], dtype=np.int32), "1")))
     with h5py.File(path, "r+") as f:
         if edit == "add":
             f.create_dataset("group/z", data=np.zeros(2)).attrs["units"] = "m"
@@ -220,6 +222,10 @@ def test_a_dataset_added_removed_or_changed_in_the_file_changes_the_hash(tmp_pat
             del f["t"]
         elif edit == "rename":
             f.move("t", "t2")
+        elif edit == "reinterpret":  # the same bytes read as another type
+            values = f["n"][()]
+            del f["n"]
+            f.create_dataset("n", data=values.view(np.uint32)).attrs["units"] = "1"
         elif edit == "reshape":
             values = f["group/x"][()]
             del f["group/x"]
@@ -327,12 +333,15 @@ def test_provenance_reads_back_as_written(tmp_path):
         art.units("nope")
     publish(path)
     assert Artifact(path, "demos").files == {}
+    with h5py.File(path, "r+") as f:
+        del f.attrs["files"]  # an artifact that names no report files at all
+    assert Artifact(path, "demos").files == {}
 
 
 @pytest.mark.parametrize(
     ("shape", "ok"),
     [((4, 2), True), ((None, 2), True), ((4, None), True), ((None, None), True), ((4,), False), ((4, 2, 1), False),
-     ((2, 4), False), ((None, 3), False), ((5, None), False)],
+     ((2, 4), False), ((None, 3), False), ((5, None), False), ((3, 2), False), ((4, 1), False), ((None, 1), False)],
 )
 def test_a_shape_check_matches_every_given_length_and_the_dimension(tmp_path, shape, ok):
     path = tmp_path / "a.h5"

@@ -309,6 +309,8 @@ def test_params_come_from_the_file_or_from_the_runs_artifacts(tmp_path):
     lines = compare.params_diff([a, b]).splitlines()
     assert lines[1].split() == ["train_cdmp.kp", "400.0", "500.0"] and len(lines) == 2
     assert compare.params_diff([a, a]) == "params: no difference"
+    beside = Path(write(tmp_path / "reports" / "a" / "other.json", {"rmse": 1.0}))
+    assert compare.params(beside) is None  # only a run's metrics.json stands for its run
     loose = Path(write(tmp_path / "loose.json", {"rmse": 1.0}))
     assert compare.params(loose) is None
     assert compare.params_diff([a, loose]) == f"params: not found for {loose}"

@@ -8,6 +8,7 @@ Every test works on its own copy of one toy run made once per module through the
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -359,6 +360,32 @@ def test_a_config_path_is_an_input_of_the_stages_that_read_it(tmp_path):
     assert not (paths.runs / "demos.h5").exists()
 
 
+def test_execute_records_the_hash_of_a_config_file_it_reads(tmp_path, monkeypatch):
+    """The stage itself is replaced by a stub: what is checked is what the runner records around it."""
+    import pipeline.stages.demos as demos_stage
+    from pipeline.stages import StageResult
+
+    cfg = _arm_with_file(tmp_path)
+    csv = tmp_path / "configs" / "demos.csv"
+    csv.write_text("t,q\n0,0\n")
+    seen = {}
+
+    def stub(config, inputs, rng, reports):
+        seen["inputs"] = dict(inputs)
+        return StageResult(datasets={"t": artifacts.Data([0.0, 1.0], "s")})
+
+    monkeypatch.setattr(demos_stage, "run", stub)
+    paths = runner.Paths(tmp_path, "arm")
+    stage = runner.pipeline_for(cfg)["demos"]
+    with runner.locked(paths):
+        out, _ = runner.execute(stage, cfg, paths, "c.yaml")
+    assert seen["inputs"] == {}  # a file is no artifact input of the stage
+    assert Artifact(out, "demos").inputs == {str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest()}
+    assert runner.stage_status(stage, cfg, paths, {}).fresh
+    csv.write_text("t,q\n0,1\n")
+    assert runner.stage_status(stage, cfg, paths, {}).reason == f"input file {csv.resolve()} changed or is missing"
+
+
 def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
     cfg = _arm_with_file(tmp_path)
     csv = tmp_path / "configs" / "demos.csv"
@@ -376,6 +403,29 @@ def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
     assert (status.state, status.reason) == ("stale", f"input file {csv.resolve()} changed or is missing")
     csv.unlink()
     assert runner.stage_status(stage, cfg, paths, {}).reason == f"input file {csv.resolve()} changed or is missing"
+
+
+def test_a_section_whose_keys_changed_names_the_keys_added_and_removed(tmp_path):
+    """Synthetic demonstrations replaced by a file: the keys of one kind go, those of the other come."""
+    (tmp_path / "configs").mkdir()
+    shutil.copy(REPO / "configs" / "icub_transport.yaml", tmp_path / "configs" / "arm.yaml")
+    synthetic = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]"])
+    stage = runner.pipeline_for(synthetic)["demos"]
+    paths = runner.Paths(tmp_path, "arm")
+    write_artifact(paths.output(stage), stage="demos", config=section_dump(synthetic, stage.sections), inputs={},
+                   seed=0, datasets={"t": artifacts.Data([0.0, 1.0], "s")})
+    assert runner.stage_status(stage, synthetic, paths, {}).fresh
+    recorded = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]", "demos={kind: file, path: d.csv, dt: 0.02}"])
+    status = runner.stage_status(stage, recorded, paths, {})
+    path = json.dumps(str((tmp_path / "configs" / "d.csv").resolve()))
+    assert (status.state, status.reason) == ("stale", (
+        "config changed: demos.count (5 -> null), demos.deviation (0.06 -> null), demos.duration (8.0 -> null), "
+        "demos.duration_spread (0.08 -> null), demos.end ([-1.3, 0.2, 0.7, 1.0, 0.0, 0.0, 0.0] -> null), "
+        'demos.kind ("synthetic" -> "file"), demos.margin (0.02 -> 0.0), demos.noise (0.001 -> null), '
+        f"demos.path (null -> {path}), demos.start ([-0.3, 0.9, 0.0, 0.5, 0.0, 0.0, 0.0] -> null), "
+        "demos.velocity_noise (0.005 -> null), demos.via ([-0.827, 0.893, 0.222, 0.787, -0.009, 0.039, 0.0] -> null), "
+        "demos.via_at (0.5 -> null), demos.warp (0.1 -> null)"
+    ))
 
 
 # --- companions ---------------------------------------------------------------------------------
@@ -396,6 +446,20 @@ def with_companion(tmp_path_factory) -> Path:
 
 def companion_config(root: Path, *more: str):
     return load_config(root / "configs" / "toy.yaml", ["scan.bumps=[0.05]", "scan.durations=[0.2]", *more])
+
+
+def test_a_companion_has_no_companions_of_its_own(with_companion):
+    cfg = companion_config(with_companion)
+    (other,) = runner.companions(cfg)
+    assert (other.run.name, other.report.setups) == ("toy_other", [])  # other.yaml itself names toy_straight.yaml
+    assert "setups: [toy_straight.yaml]" in (with_companion / "configs" / "other.yaml").read_text()
+    assert runner.companions(other) == []
+
+
+def test_an_arm_run_seed_is_no_companion_of_itself(tmp_path):
+    arm = load_config(REPO / "configs" / "icub_transport.yaml", ["report.seeds=[3, 0, 7]", "run.name=arm"])
+    assert [(c.run.name, c.run.seed, c.report.seeds) for c in runner.companions(arm)] == [("arm-seed3", 3, []), ("arm-seed7", 7, [])]
+    assert runner.seed_variant(arm, 0) is arm
 
 
 def test_a_companion_rerun_with_other_content_makes_the_report_stale(with_companion, tmp_path):

@@ -74,7 +74,7 @@ def test_a_fitted_dmp_rolled_out_far_past_tau_settles_on_its_goal():
     # the forcing is omega f(omega) with omega(10 tau) = exp(-40): the tail is the spring alone
     np.testing.assert_allclose(out.q[0, -1], y[-1], rtol=0, atol=1e-12)
     np.testing.assert_allclose(out.qd[0, -1], 0.0, atol=1e-11)
-    # from 3 tau on, the distance to the goal never grows by more than the forcing's trace
+    # and from 3 tau on it closes in: a thousandfold nearer at 10 tau
     dist = np.linalg.norm(out.q[0, 600:] - y[-1], axis=1)
     assert dist[-1] < 1e-3 * dist[0]
 

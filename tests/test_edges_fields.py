@@ -49,17 +49,18 @@ SINES = [1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-11, 3e-12, 1.05e-12, 0.95e-12, 3e-13,
 
 @pytest.mark.parametrize("behind", [False, True], ids=["ahead", "behind"])
 @pytest.mark.parametrize("sine", SINES)
-@pytest.mark.parametrize("beta", [0.5, 20 / np.pi])
-def test_fajen_near_parallel_matches_the_exact_closed_form_in_2d(sine, behind, beta):
+@pytest.mark.parametrize(("beta", "unit"), [(0.5, 1.0), (20 / np.pi, 1.0), (1.8, 1e3), (1.8, 1e-3)])
+def test_fajen_near_parallel_matches_the_exact_closed_form_in_2d(sine, behind, beta, unit):
     # A generic frame (turned by 0.7 rad), so no component is exactly zero and no cancellation is
-    # avoided by luck; the obstacle at phi = asin(sine) or pi - asin(sine), either side.
+    # avoided by luck; the obstacle at phi = asin(sine) or pi - asin(sine), either side. ``unit``
+    # rescales distances and speeds (m -> mm or km): every threshold is relative, so nothing changes.
     turn = rotation2(0.7)
-    xd = turn @ np.array([0.83, 0.0])
-    x = np.array([0.11, -0.23])
+    xd = turn @ np.array([0.83 * unit, 0.0])
+    x = np.array([0.11, -0.23]) * unit
     gamma = 1500.0
     for side in (1.0, -1.0):
         local = np.array([-np.sqrt(1 - sine**2) if behind else np.sqrt(1 - sine**2), side * sine])
-        o = x + turn @ (0.37 * local)
+        o = x + turn @ (0.37 * unit * local)
         expected, sin = exact_fajen(x, xd, o, gamma, beta)
         p = fajen(x, xd, o, gamma, beta)
         if sin <= 0.99e-12:
@@ -69,9 +70,10 @@ def test_fajen_near_parallel_matches_the_exact_closed_form_in_2d(sine, behind, b
         # the magnitude stays near gamma |xd| phi exp(-beta phi): near pi it is the field's largest
         # backward value, which Lagrange's identity alone got wrong by up to a factor of 100
         phi = np.pi - np.arcsin(sin) if behind else np.arcsin(sin)
-        # (the float inputs carry a relative error of order eps / sin: that is the precision)
-        rel = 16 * EPS / sin
-        assert np.linalg.norm(p) == pytest.approx(gamma * 0.83 * phi * np.exp(-beta * phi), rel=rel)
+        # the float inputs carry a relative error of order eps / sin: that is the precision, and
+        # where Lagrange's identity is still used (|sin phi| >= 1e-2) its eps / sin^2
+        rel = 16 * EPS / sin * (1.0 / sin if sin >= 0.5 * fields._CANCELLATION else 1.0)
+        assert np.linalg.norm(p) == pytest.approx(gamma * 0.83 * unit * phi * np.exp(-beta * phi), rel=rel)
         # elementwise against the exact form
         tol = rel * np.linalg.norm(expected)
         np.testing.assert_allclose(p, expected, rtol=0, atol=tol)
@@ -150,9 +152,13 @@ def test_fajen_cutoff_on_a_mixed_batch_zeroes_exactly_the_rows_behind():
     full = fajen(np.zeros((4, 2)), xd, o, 50.0, 2.0)
     np.testing.assert_array_equal(cut[[0, 2]], full[[0, 2]])
     assert np.all(cut[[1, 3]] == 0.0) and np.all(np.linalg.norm(full[[1, 3]], axis=1) > 0.5)
-    # the obstacle exactly abeam (a . xd = 0) counts as behind under the cut-off, not without it
+    # the obstacle exactly abeam (a . xd = 0) counts as behind under the cut-off, not without it,
+    # alone and beside a row that is ahead
     abeam = np.array([0.0, 1.0])
     assert np.all(fajen(np.zeros(2), np.array([1.0, 0.0]), abeam, 50.0, 2.0, cutoff=True) == 0.0)
+    pair = fajen(np.zeros((2, 2)), xd[:2], np.stack([abeam, o[0]]), 50.0, 2.0, cutoff=True)
+    assert np.all(pair[0] == 0.0)
+    np.testing.assert_array_equal(pair[1], full[0])
     np.testing.assert_allclose(
         fajen(np.zeros(2), np.array([1.0, 0.0]), abeam, 50.0, 2.0), [0.0, -50.0 * np.pi / 2 * np.exp(-np.pi)], rtol=1e-15
     )

@@ -44,7 +44,7 @@ def test_damped_pinv_equals_the_svd_closed_form_from_zero_to_past_the_threshold(
     expected = svd_closed_form(u, v, s, lam2)
     got = damped_pinv(jac, DAMP, EPS_SV)
     scale = np.abs(expected).max()
-    np.testing.assert_allclose(got, expected, rtol=0, atol=(1e-12 if ratio < 0.999 else 1e-9) * scale)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * scale)
     # the weakest direction's gain, read back through U and V
     gain = v[:, 2] @ got @ u[:, 2]
     closed = ratio * EPS_SV / ((ratio * EPS_SV) ** 2 + lam2)
@@ -173,6 +173,21 @@ def test_ik_velocity_is_the_forward_difference_of_its_positions_with_the_null_sp
     np.testing.assert_allclose(arm(q[0])[0], x[0], atol=1e-9)
 
 
+def test_the_ik_start_is_the_secondary_posture_brought_onto_the_task_within_the_null_space():
+    # x_0 far from FK(q2_0): the start must reach x_0 and keep the secondary task's null-space
+    # component, N(q_0) (q2_0 - q_0) = 0 to second order, whatever the number of iterations
+    q2 = np.array([[0.3, 0.5, -0.8, 0.6]] * 2)
+    x0 = arm(q2[0] + np.array([0.25, -0.3, 0.35, 0.4]))[0]
+    x = np.stack([x0, x0])
+    q, _, pinvs, nulls = nullspace_ik(arm, x, np.zeros_like(x), q2, np.zeros_like(q2), damping=0.02, singular_value=1e-3, feedback=1.0)
+    np.testing.assert_allclose(arm(q[0])[0], x0, atol=1e-9)
+    assert np.linalg.norm(nulls[0] @ (q2[0] - q[0])) < 1e-4
+    # the null direction's component really is free: a secondary posture shifted along it moves q
+    shifted = q2 + 0.3 * nulls[0][:, 0] / np.linalg.norm(nulls[0][:, 0])
+    q_shift, *_ = nullspace_ik(arm, x, np.zeros_like(x), shifted, np.zeros_like(q2), damping=0.02, singular_value=1e-3, feedback=1.0)
+    assert np.linalg.norm(q_shift[0] - q[0]) > 0.1
+
+
 def test_closed_loop_ik_follows_the_moving_secondary_task_in_the_null_space():
     dt = 0.01
     t, x, q2 = moving_task(dt=dt)
@@ -223,7 +238,7 @@ def test_cartesian_coupling_records_the_path_and_maps_the_field_through_the_damp
         return q @ a.T, np.broadcast_to(a, (q.shape[0], 3, 3))
 
     q, qd = np.array([[0.1, 0.2, 0.3], [1.0, -1.0, 0.5]]), np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
-    field = lambda x, xd: np.stack([xd[:, 0], -x[:, 1], np.zeros(len(x))], axis=1)  # noqa: E731
+    field = lambda x, xd: np.stack([xd[:, 0] + 1.0, -x[:, 1], np.full(len(x), 0.5)], axis=1)  # noqa: E731
     coupling = cdmp.CartesianCoupling(kinematics, field, 0.01)
     p = coupling(0.0, q, qd)
     x, xd = q @ a.T, qd @ a.T

@@ -75,6 +75,22 @@ def test_one_component_is_the_sample_mean_and_biased_covariance_plus_the_floor()
     assert g.log_likelihood[-1] == pytest.approx(multivariate_normal(x.mean(0), expected).logpdf(x).mean(), rel=1e-12)
 
 
+def test_far_apart_blobs_give_each_blobs_own_moments_exactly():
+    # 1000 standard deviations apart the responsibilities are exactly 0 and 1 in floating point,
+    # so EM's fixed point is each blob's sample mean, biased covariance plus the floor, and share
+    rng = np.random.default_rng(4)
+    blobs = [rng.normal([0.0, 0.0], [1.0, 0.5], (120, 2)), rng.normal([1000.0, -500.0], [0.3, 2.0], (80, 2))]
+    x = np.concatenate(blobs)
+    reg = 1e-6 * x.var(axis=0)
+    g = fit_gmm(x, 2, rng=np.random.default_rng(0))
+    order = np.argsort(g.means[:, 0])
+    np.testing.assert_allclose(g.priors[order], [0.6, 0.4], rtol=1e-14)
+    for h, blob in zip(order, blobs):
+        np.testing.assert_allclose(g.means[h], blob.mean(axis=0), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(g.covariances[h], np.cov(blob.T, bias=True) + np.diag(reg), rtol=1e-10, atol=1e-12)
+    assert g.converged
+
+
 def test_time_initialisation_slices_time_into_equal_quantiles():
     t = np.linspace(0.0, 1.0, 12)
     x = np.c_[t, np.sin(t)]
@@ -99,3 +115,17 @@ def test_gmr_far_from_every_component_is_the_dominant_components_conditional():
     np.testing.assert_allclose(cov[0, 0, 0], 0.5 - 0.04, rtol=0, atol=atol[0])
     np.testing.assert_allclose(mean[1, 0], 1.0 + 0.5 * (-500.0), rtol=1e-14)
     np.testing.assert_allclose(cov[1, 0, 0], 2.0 - 0.25, rtol=0, atol=atol[1])
+
+
+def test_gmr_midway_between_equal_components_weighs_them_by_their_priors():
+    # equal time variances, time means -1 and 1: at t = 0 both time densities are equal, so the
+    # activations (5) are the priors and the mean is the prior-weighted conditional means
+    means = np.array([[-1.0, 2.0], [1.0, -4.0]])
+    covs = np.array([[[0.5, 0.2], [0.2, 1.0]], [[0.5, -0.1], [-0.1, 0.3]]])
+    g = Gmm(np.array([0.7, 0.3]), means, covs, np.zeros(1), True)
+    mean, cov = gmr(g, np.array([0.0]))
+    mu = np.array([2.0 + 0.4 * 1.0, -4.0 - 0.2 * -1.0])  # mu_o + S_ot / S_tt (t - mu_t)
+    var = np.array([1.0 - 0.04 / 0.5, 0.3 - 0.01 / 0.5])
+    np.testing.assert_allclose(mean[0, 0], 0.7 * mu[0] + 0.3 * mu[1], rtol=1e-14)
+    expected = 0.7 * var[0] + 0.3 * var[1] + 0.7 * 0.3 * (mu[0] - mu[1]) ** 2  # law of total variance
+    np.testing.assert_allclose(cov[0, 0, 0], expected, rtol=1e-13)

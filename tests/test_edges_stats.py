@@ -25,6 +25,12 @@ def test_spearman_treats_values_within_the_resolution_as_tied():
     assert stats.spearman(near, y) == pytest.approx(3 / math.sqrt(10), rel=1e-15)
     apart = np.array([1.0, 2.0, 2.0 + 1e-8, 3.0])  # well above the resolution: a strict order
     assert stats.spearman(apart, y) == 1.0
+    # the resolution is relative to the largest magnitude: at 1e6 a gap of 1e-4 is a tie, at 1e-12
+    # a gap of 1e-13 is an order
+    assert stats.spearman(1e6 + near * 5e4, y) == pytest.approx(3 / math.sqrt(10), rel=1e-15)
+    assert stats.spearman(np.array([1.0, 2.0, 2.0 + 1e-4, 3.0]) * 1e6, y) == 1.0
+    assert stats.spearman(np.array([1e6, 2e6, 2e6 + 1e-4, 3e6]), y) == pytest.approx(3 / math.sqrt(10), rel=1e-15)
+    assert stats.spearman(np.array([1.0, 2.0, 2.1, 3.0]) * 1e-12, y) == 1.0
     # the order of last-bit noise does not decide anything
     noisy = np.array([1.0, 2.0, np.nextafter(2.0, 0.0), 3.0])
     assert stats.spearman(noisy, y) == pytest.approx(3 / math.sqrt(10), rel=1e-15)

@@ -52,6 +52,9 @@ def synthetic_joint_demos(
     noise: float,
     velocity_noise: float,
     rng: np.random.Generator,
+    lower: np.ndarray | None = None,
+    upper: np.ndarray | None = None,
+    tries: int = 100,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Kinesthetic-style joint demonstrations, start -> via -> end.
 
@@ -66,29 +69,50 @@ def synthetic_joint_demos(
       free at the end (the teacher never puts the arm down twice in the same place);
     * white sensor noise of std ``noise`` on q and ``velocity_noise`` on qd.
 
+    With ``lower`` and ``upper`` (rad, shape (n,)), a demonstration whose q leaves them anywhere is
+    drawn again: no teacher moves a joint past its limit, so the demonstrations are draws
+    conditioned on staying inside (a seed whose draws all stay inside is unchanged by this).
+
     Returns
     -------
     list of (t, q, qd)
         t shape (K_m,) s; q, qd shape (K_m, n) rad and rad/s. K_m differs between demonstrations.
+
+    Raises
+    ------
+    ValueError
+        If ``tries`` draws of one demonstration all leave the bounds.
     """
     start, via, end = (np.asarray(v, dtype=float) for v in (start, via, end))
     nominal = CubicSpline([0.0, via_at, 1.0], np.stack([start, via, end]), bc_type="clamped", axis=0)
     n = start.shape[0]
     demos = []
-    for _ in range(count):
-        t_m = duration * (1.0 + duration_spread * np.clip(rng.standard_normal(), -2, 2))
-        t = np.linspace(0.0, t_m, max(3, int(round(t_m / dt)) + 1))
-        u = t / t_m
-        c = warp * np.clip(rng.standard_normal(), -2, 2)
-        s = minimum_jerk(u + c * np.sin(2 * np.pi * u) / (2 * np.pi))
-        weights = rng.standard_normal((3, n)) / np.arange(1, 4)[:, None]
-        bend = deviation * np.sin(np.outer(s, np.arange(1, 4)) * np.pi / 2) @ weights
-        q_true = nominal(s) + bend
-        qd_true = np.gradient(q_true, t, axis=0, edge_order=2)
-        q = q_true + noise * rng.standard_normal(q_true.shape)
-        qd = qd_true + velocity_noise * rng.standard_normal(q_true.shape)
-        demos.append((t, q, qd))
+    for m in range(count):
+        for _ in range(tries):
+            demo = _draw(nominal, n, duration, dt, deviation, duration_spread, warp, noise, velocity_noise, rng)
+            q = demo[1]
+            if lower is None or (np.all(q > lower) and np.all(q < upper)):
+                demos.append(demo)
+                break
+        else:
+            raise ValueError(f"{tries} draws of demonstration {m} all leave the joint limits")
     return demos
+
+
+def _draw(nominal, n: int, duration, dt, deviation, duration_spread, warp, noise, velocity_noise, rng):
+    """One demonstration (t, q, qd) around the nominal spline; see synthetic_joint_demos."""
+    t_m = duration * (1.0 + duration_spread * np.clip(rng.standard_normal(), -2, 2))
+    t = np.linspace(0.0, t_m, max(3, int(round(t_m / dt)) + 1))
+    u = t / t_m
+    c = warp * np.clip(rng.standard_normal(), -2, 2)
+    s = minimum_jerk(u + c * np.sin(2 * np.pi * u) / (2 * np.pi))
+    weights = rng.standard_normal((3, n)) / np.arange(1, 4)[:, None]
+    bend = deviation * np.sin(np.outer(s, np.arange(1, 4)) * np.pi / 2) @ weights
+    q_true = nominal(s) + bend
+    qd_true = np.gradient(q_true, t, axis=0, edge_order=2)
+    q = q_true + noise * rng.standard_normal(q_true.shape)
+    qd = qd_true + velocity_noise * rng.standard_normal(q_true.shape)
+    return t, q, qd
 
 
 def to_common_grid(

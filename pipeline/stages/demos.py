@@ -138,21 +138,29 @@ def _arm(config: Config, rng: np.random.Generator) -> StageResult:
     spec = config.demos
     robot = make_robot(config)
     if isinstance(spec, SyntheticDemos):
-        raw = demos_core.synthetic_joint_demos(
-            spec.start,
-            spec.via,
-            spec.end,
-            via_at=spec.via_at,
-            count=spec.count,
-            duration=spec.duration,
-            dt=spec.dt,
-            deviation=spec.deviation,
-            duration_spread=spec.duration_spread,
-            warp=spec.warp,
-            noise=spec.noise,
-            velocity_noise=spec.velocity_noise,
-            rng=rng,
-        )
+        try:
+            raw = demos_core.synthetic_joint_demos(
+                spec.start,
+                spec.via,
+                spec.end,
+                via_at=spec.via_at,
+                count=spec.count,
+                duration=spec.duration,
+                dt=spec.dt,
+                deviation=spec.deviation,
+                duration_spread=spec.duration_spread,
+                warp=spec.warp,
+                noise=spec.noise,
+                velocity_noise=spec.velocity_noise,
+                rng=rng,
+                lower=robot.limits.lower + spec.margin,
+                upper=robot.limits.upper - spec.margin,
+            )
+        except ValueError as err:
+            raise LamicError(
+                f"{config.source}: demos: {err} by demos.margin = {spec.margin:g} rad; lower demos.deviation "
+                f"(now {spec.deviation:g}) or move demos.start, via and end away from the limits"
+            ) from None
         labelled = [(str(m), t, q, qd, 0) for m, (t, q, qd) in enumerate(raw)]
         source = f"{config.source}: demos (synthetic)"
     else:
