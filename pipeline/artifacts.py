@@ -107,10 +107,14 @@ def write_artifact(
     datasets : dict
         Dataset name (slash-separated groups allowed) -> Data. Every value must be finite.
     attrs : dict, optional
-        Extra scalar or string root attributes, part of the content.
+        Extra root attributes, part of the content: str, bool, int or float (a value HDF5 would
+        read back as another type would make the artifact's own content hash unreproducible).
     files : dict, optional
         Report file path -> sha256 of its bytes, for files the stage wrote beside the artifact.
     """
+    for key, value in (attrs or {}).items():
+        if not isinstance(value, (str, bool, int, float, np.integer, np.floating, np.bool_)):
+            raise TypeError(f"{stage}: attribute {key!r} is a {type(value).__name__}; store str, bool, int or float")
     for name, item in datasets.items():
         values = np.asarray(item.values)
         if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
@@ -155,6 +159,14 @@ def write_artifact(
 
 def write_file_atomic(path: Path, data: bytes) -> str:
     """Write bytes to ``path`` through a temp file and ``os.replace``; return their sha256."""
+    tmp, digest = stage_file(path, data)
+    publish_file(tmp, path)
+    return digest
+
+
+def stage_file(path: Path, data: bytes) -> tuple[Path, str]:
+    """Write bytes to a temp file beside ``path`` (not yet visible under its name); return the temp
+    file and the bytes' sha256. ``publish_file`` moves it into place; a locked run removes strays."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f"{path.name}{TMP_MARK}{os.getpid()}")
     try:
@@ -162,11 +174,15 @@ def write_file_atomic(path: Path, data: bytes) -> str:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-    return sha256_bytes(data)
+    return tmp, sha256_bytes(data)
+
+
+def publish_file(tmp: Path, path: Path) -> None:
+    """Move a file written by ``stage_file`` onto its final name, atomically."""
+    os.replace(tmp, path)
 
 
 def _hold_for_tests() -> None:

@@ -273,21 +273,31 @@ def execute(
         recorded[COMPANION + name] = status.content
     rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
     result: StageResult = stage.run(config, inputs, rng, paths.reports)
-    files = {}
-    for rel, data in result.files.items():
-        target = paths.reports / rel
-        files[str(target.relative_to(paths.root))] = artifacts.write_file_atomic(target, data)
-    out = paths.output(stage)
-    artifacts.write_artifact(
-        out,
-        stage=stage.name,
-        config=section_dump(config, stage.sections),
-        inputs=recorded,
-        seed=config.run.seed,
-        datasets=result.datasets,
-        attrs=result.attrs,
-        files=files,
-    )
+    # The report files become visible together, and only once the artifact that lists them is
+    # published: written as temp files first, moved into place after it.
+    staged, files = [], {}
+    try:
+        for rel, data in result.files.items():
+            target = paths.reports / rel
+            tmp, files[str(target.relative_to(paths.root))] = artifacts.stage_file(target, data)
+            staged.append((tmp, target))
+        out = paths.output(stage)
+        artifacts.write_artifact(
+            out,
+            stage=stage.name,
+            config=section_dump(config, stage.sections),
+            inputs=recorded,
+            seed=config.run.seed,
+            datasets=result.datasets,
+            attrs=result.attrs,
+            files=files,
+        )
+    except BaseException:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        raise
+    for tmp, target in staged:
+        artifacts.publish_file(tmp, target)
     return out, result
 
 

@@ -403,3 +403,13 @@ def test_artifact_configs_merges_only_complete_artifacts(tmp_path):
         del f.attrs["config"]
     (tmp_path / "notes.txt").write_text(json.dumps({"x": 1}))
     assert artifact_configs(tmp_path) == {"demos": {"dt": 0.001}, "robot": {"dim": 2}, "train_cdmp": {"kp": 400.0}}
+
+
+@pytest.mark.parametrize("value", [[1, 2], b"bytes"], ids=["list", "bytes"])
+def test_an_extra_attribute_either_round_trips_or_is_refused(tmp_path, value):
+    path = tmp_path / "a.h5"
+    try:
+        digest = publish(path, attrs={"v": value})
+    except (LamicError, TypeError, ValueError):
+        return
+    assert Artifact(path, "demos").content_hash() == digest

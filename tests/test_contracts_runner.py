@@ -314,13 +314,6 @@ def _interrupt(seconds):
     raise KeyboardInterrupt
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="bug: execute() publishes a stage's report files (metrics.json) before its artifact, so an "
-    "interrupted or refused artifact write leaves the new metrics.json published beside the old "
-    "metrics.h5 (DESIGN.md: report files are published only after the artifact is accepted; README: "
-    "'interrupted ... nothing written')",
-)
 def test_an_interrupted_stage_publishes_none_of_its_report_files(work, monkeypatch):
     cfg = config(work, "evaluate.n_samples=51")  # other metrics than the run on disk
     metrics = work / "reports" / "toy" / "metrics.json"
