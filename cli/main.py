@@ -204,6 +204,7 @@ def baseline_command(
     from pipeline import artifacts, baseline
 
     chosen = _seed_list(seeds)
+    made_at = baseline.commit()  # before the runs: the files this command writes make the tree dirty
     for config in configs:
         base, _ = _setup(config, set_)
         samples = {}
@@ -215,7 +216,7 @@ def baseline_command(
             _run_pipeline(cfg, paths, Path(cfg.source), False, quiet)
             samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
         params = artifacts.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
-        document = baseline.document(samples, [str(config)], params)
+        document = baseline.document(samples, [str(config)], params, made_at)
         target = out / f"{base.run.name}.json"
         artifacts.write_file_atomic(target, (json.dumps(document, indent=2, sort_keys=True) + "\n").encode())
         typer.echo(f"wrote {target}: {len(document['metrics'])} metrics over seeds {seeds}")

@@ -139,11 +139,11 @@ def machine() -> dict[str, str]:
     try:
         from threadpoolctl import threadpool_info
 
-        blas = ", ".join(
+        blas = ", ".join(sorted(
             f"{i.get('internal_api')} {i.get('version')} ({i.get('architecture', '?')} kernel)"
             for i in threadpool_info()
             if i.get("user_api") == "blas"
-        )
+        ))
     except ImportError:
         blas = "unknown (threadpoolctl not installed)"
     return {"cpu": cpu, "blas": blas or "none found", "python": platform.python_version(), "numpy": np.__version__}
@@ -159,14 +159,14 @@ def commit() -> str:
     return head + ("+dirty" if dirty else "")
 
 
-def document(samples: dict[int, dict[str, float]], configs: list[str], params: dict) -> dict:
-    """The whole baseline file's content."""
+def document(samples: dict[int, dict[str, float]], configs: list[str], params: dict, made_at: str) -> dict:
+    """The whole baseline file's content; ``made_at`` is the commit() from before the runs."""
     metrics = build(samples)
     return {
         "made": {
             "configs": configs,
             "seeds": sorted(samples),
-            "commit": commit(),
+            "commit": made_at,
             "machine": machine(),
             "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         },

@@ -459,7 +459,7 @@ def test_the_rule_text_states_the_rule_as_applied():
 
 def test_a_baseline_document_reads_back_as_the_references_it_built(tmp_path):
     samples = {s: {"rmse": 1.0 + 0.1 * s, "learned_gamma": 1000.0, "goal_error": 0.01} for s in (4, 0, 2)}
-    doc = baseline.document(samples, ["configs/x.yaml"], {"control": {"horizon": 10}})
+    doc = baseline.document(samples, ["configs/x.yaml"], {"control": {"horizon": 10}}, "abc123")
     assert doc["made"]["seeds"] == [0, 2, 4] and doc["made"]["configs"] == ["configs/x.yaml"]
     assert set(doc["made"]["machine"]) == {"cpu", "blas", "python", "numpy"}
     assert "t(1 - 0.05/2, 2)" in doc["rule"]  # rmse and goal_error are gated, learned_gamma is not
