@@ -64,7 +64,7 @@ baseline: $(STAMP)
 
 # The gate's two powers: an unseen seed passes compare, planted regressions fail it (minutes)
 gate: $(STAMP)
-	$(BIN)/python -m pytest -q -m gate
+	$(BIN)/python -m pytest -q -s -m gate
 
 # each run and its companion runs (report.seeds: <run>-seed<k>)
 clean:

@@ -23,7 +23,10 @@ def _arm(root, *sets: str):
 
 
 def _compare(metrics, name: str):
-    return lamic("compare", str(metrics), str(REPO / "reports" / "baseline" / f"{name}.json"))
+    result = lamic("compare", str(metrics), str(REPO / "reports" / "baseline" / f"{name}.json"))
+    print(f"\n$ lamic compare {metrics.relative_to(metrics.parents[2])} reports/baseline/{name}.json")
+    print(result.stdout + result.stderr)  # the gate's evidence in the CI log (make gate runs with -s)
+    return result
 
 
 def _gated_failures(result, name: str) -> list[str]:
@@ -43,7 +46,7 @@ def test_the_arm_under_an_unseen_seed_passes(tmp_path):
 def test_a_flipped_fajen_steering_sense_fails(tmp_path, monkeypatch):
     original = fields.fajen
     monkeypatch.setattr(fields, "fajen", lambda *args, **kwargs: -original(*args, **kwargs))
-    print(_gated_failures(_compare(_arm(tmp_path), "icub_transport"), "icub_transport"))
+    assert _gated_failures(_compare(_arm(tmp_path), "icub_transport"), "icub_transport")
 
 
 def test_a_control_weight_a_hundred_times_larger_fails(tmp_path):
@@ -53,11 +56,11 @@ def test_a_control_weight_a_hundred_times_larger_fails(tmp_path):
     reading = control.precision
     weight = getattr(control, reading).control_weight
     metrics = _arm(tmp_path, "--set", f"control.{reading}.control_weight={100 * weight!r}")
-    print(_gated_failures(_compare(metrics, "icub_transport"), "icub_transport"))
+    assert _gated_failures(_compare(metrics, "icub_transport"), "icub_transport")
 
 
 def test_a_cdmp_with_five_basis_functions_fails(tmp_path):
-    print(_gated_failures(_compare(_arm(tmp_path, "--set", "train_cdmp.n_basis=5"), "icub_transport"), "icub_transport"))
+    assert _gated_failures(_compare(_arm(tmp_path, "--set", "train_cdmp.n_basis=5"), "icub_transport"), "icub_transport")
 
 
 def test_the_toy_passes_and_a_change_in_its_fourth_digit_fails(tmp_path):

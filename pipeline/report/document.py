@@ -17,6 +17,11 @@ STYLE = (
 )
 
 
+def _cell(value) -> str:
+    """A Markdown table cell: a literal '|' would end the cell."""
+    return str(value).replace("|", "\\|")
+
+
 def markdown(blocks: list[tuple]) -> str:
     out = []
     for block in blocks:
@@ -30,7 +35,7 @@ def markdown(blocks: list[tuple]) -> str:
         elif kind == "table":
             header, rows = block[1], block[2]
             lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-            lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+            lines += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in rows]
             out.append("\n".join(lines))
         elif kind == "figure":
             out.append(f"![{block[2]}]({block[1]})\n\n*{block[2]}*")
