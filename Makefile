@@ -21,7 +21,7 @@ STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce compare baseline gate bench clean
+.PHONY: install test reproduce compare baseline gate sensitivity bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -65,6 +65,30 @@ baseline: $(STAMP)
 # The gate's two powers: an unseen seed passes compare, planted regressions fail it (minutes)
 gate: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m gate
+
+# learn-hyper's sensitivity to its settings (issue 10): each setting changed ONE at a time from
+# the shipped config, over seeds SENS_SEEDS, up to learn-hyper, one job at a time; then one
+# Markdown table of them all, the shipped config (the reference) first. An entry is
+# name:key=value[+key=value], the keys under learn_hyper; "shipped:" changes nothing. Run names
+# allow letters, digits, '_' and '-' only, so 0.05 is written 0p05 in a name. About 40 min.
+SENS_SEEDS ?= 0 1 2 3 4
+SENS_SETTINGS ?= shipped: exploration0p1:exploration=0.1 exploration1p0:exploration=1.0 \
+	ridge0p05:ridge=0.05 ridge5:ridge=5.0 bandwidth0p01:bandwidth=0.01 bandwidth0p05:bandwidth=0.05 \
+	boxhigh:gamma_range=[1000.0,100000.0]+beta_range=[1.0,20.0] initial200:initial=200 \
+	trials2400:trials=2400 penalty5:penalty=5.0 margin0:margin=0.0 region0p02:region=[0.02,0.02,0.02]
+
+sensitivity: $(STAMP)
+	@set -ef; for setting in $(SENS_SETTINGS); do \
+		name=$${setting%%:*}; sets=$$(echo "$${setting#*:}" | tr '+' ' '); \
+		for seed in $(SENS_SEEDS); do \
+			args=""; for kv in $$sets; do args="$$args --set learn_hyper.$$kv"; done; \
+			echo "== sens_$${name}_s$$seed$$args"; \
+			$(LAMIC) run -c configs/icub_transport.yaml --until learn-hyper -q --set 'report.seeds=[]' \
+				--set run.seed=$$seed --set run.name=sens_$${name}_s$$seed $$args; \
+		done; \
+	done
+	$(BIN)/python -m pipeline.report.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > reports/sensitivity.md
+	@echo "written: reports/sensitivity.md"
 
 # each run and its companion runs (report.seeds: <run>-seed<k>)
 clean:

@@ -2,15 +2,16 @@
 
 Usage::
 
-    python -m pipeline.report.sensitivity 'runs/sens_*' > sensitivity.md
+    python -m pipeline.report.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > sensitivity.md
 
 Each argument is a run folder or a glob of them, in order: the first setting named is the
 reference (put the shipped config's runs first). Runs are grouped by *setting*, the run name
 without its ``_s<seed>`` suffix (``sens_ridge0p05_s3`` -> ``sens_ridge0p05``, seed 3). Per
-setting it prints the learn_hyper values that differ between the settings shown, the mean ± std
-over seeds (sample std, ddof = 1) of each quantity in QUANTITIES, and on how many seeds each
-verdict row of the stage holds; then each quantity per seed. Pure presentation: every number is
-read from the artifacts, nothing is recomputed or judged here.
+setting it prints its learn_hyper values that differ from the reference's, the mean ± std over
+seeds (sample std, ddof = 1) of each quantity in QUANTITIES, and on how many seeds each verdict
+row of the stage holds; then each quantity per seed. The greedy d_min columns are the minimum and
+median over a seed's learn-hyper runs (``learn_hyper.runs``) at the paper's obstacle. Pure
+presentation: every number is read from the artifacts, nothing is recomputed or judged here.
 """
 
 from __future__ import annotations
