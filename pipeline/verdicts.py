@@ -21,9 +21,11 @@ HOLDS, FAILS, UNDECIDED = "holds", "fails", "undecided"
 # sign test on 25 instants rejects chance, p = 0.5, at p < 0.002 there).
 MIC_RATIO = 1.2
 MIC_SHARE = 0.8
+MIC_MIN_INSTANTS = 25  # fewer instants leave the direction rows undecided
 # Deviation against the variance along the push, over all pushes: Spearman's rho >= 0.3 is
 # significant at p < 0.02 (one-sided) for the 50 pushes of the shipped config.
 MIC_SPEARMAN = 0.3
+MIC_MIN_PUSHES = 50  # fewer pushes leave the time row undecided
 # A closed loop whose per-step spectral radius exceeds 1 amplifies a disturbance at that step.
 SPECTRAL_RADIUS = 1.0 + 1e-9
 # Seeds: a claim holds over seeds when it holds for at least 80 % of them (4 of 5).

@@ -98,10 +98,6 @@ from pipeline.robots import make_robot
 from pipeline.stages.base import StageResult
 
 READINGS = ("full", "position")
-# The sample sizes the thresholds of pipeline.verdicts are argued for: MIC_SHARE's sign test on
-# 25 instants, MIC_SPEARMAN's significance on 50 pushes. Fewer leave the claim undecided.
-MIN_INSTANTS = 25
-MIN_PUSHES = 50
 
 
 def reference_trajectory(config: Config, cdmp: Artifact, crkr: Artifact, n: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -179,12 +175,12 @@ def verdict_rows(reading: str, pushes: dict, radius: np.ndarray) -> list[verdict
     count = pushes["pairs"]
     return [
         verdicts.judge(claim, "share of instants where the high-variance push deviates more",
-                       pushes["share"], ">=", verdicts.MIC_SHARE, count, min_n=MIN_INSTANTS),
+                       pushes["share"], ">=", verdicts.MIC_SHARE, count, min_n=verdicts.MIC_MIN_INSTANTS),
         verdicts.judge(claim, "median over instants of deviation (high) / deviation (low)",
-                       pushes["ratio"], ">=", verdicts.MIC_RATIO, count, min_n=MIN_INSTANTS),
+                       pushes["ratio"], ">=", verdicts.MIC_RATIO, count, min_n=verdicts.MIC_MIN_INSTANTS),
         verdicts.judge(f"minimal intervention ({reading} reading): deviation grows with the demonstrations' variance",
                        "Spearman of deviation against the variance along the push, all pushes",
-                       pushes["spearman"], ">=", verdicts.MIC_SPEARMAN, 2 * count, min_n=MIN_PUSHES),
+                       pushes["spearman"], ">=", verdicts.MIC_SPEARMAN, 2 * count, min_n=verdicts.MIC_MIN_PUSHES),
         verdicts.judge(f"the closed loop ({reading} reading) is stable at every step",
                        "largest per-step spectral radius of A + B K_t",
                        float(radius.max()), "<=", verdicts.SPECTRAL_RADIUS, radius.shape[0]),
