@@ -21,7 +21,7 @@ STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce compare baseline gate sensitivity bench clean
+.PHONY: install test reproduce compare baseline gate sensitivity mutants bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -89,6 +89,21 @@ sensitivity: $(STAMP)
 	done
 	$(BIN)/python -m pipeline.report.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > reports/sensitivity.md
 	@echo "written: reports/sensitivity.md"
+
+# Mutation testing (never part of CI; about 30 min on 2 cores): mutmut mutates pipeline/core/,
+# artifacts.py, runner.py and compare.py ([tool.mutmut] in pyproject.toml) and runs each mutant
+# against only the selected tests that reach it. A fresh campaign each time: mutants/ is rebuilt.
+# TESTING.md quotes the scores and explains each equivalent survivor.
+MUT_STAMP := $(VENV)/.installed-mutation
+$(MUT_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e '.[test,mutation]'
+	touch $@
+
+mutants: $(MUT_STAMP)
+	rm -rf mutants
+	$(BIN)/mutmut run --max-children 2 || true
+	$(BIN)/mutmut results
+	$(BIN)/python tests/mutation/summary.py
 
 # each run and its companion runs (report.seeds: <run>-seed<k>)
 clean:
