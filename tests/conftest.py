@@ -6,6 +6,7 @@ import hashlib
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +50,15 @@ def run_shipped(root: Path, config: str, *args: str) -> Path:
         os.chdir(cwd)
     assert result.exit_code == 0, result.stderr
     return root
+
+
+def wait_for(marker: Path, proc, seconds: float = 60.0) -> None:
+    """Wait until a subprocess held at a test hook creates ``marker``; fail if it dies or stalls."""
+    deadline = time.monotonic() + seconds
+    while not marker.exists():
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
 
 
 def lamic(*args: str):

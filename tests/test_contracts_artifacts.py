@@ -14,7 +14,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import h5py
@@ -24,6 +23,7 @@ import pytest
 from pipeline import __version__, artifacts
 from pipeline.artifacts import HOLD_ENV, SCHEMA, TMP_MARK, Artifact, Data, artifact_configs, write_artifact, write_file_atomic
 from pipeline.errors import LamicError, StageOrderError
+from tests.conftest import wait_for
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -92,11 +92,7 @@ def test_a_writer_killed_at_the_hold_point_leaves_only_a_refused_temp_file(tmp_p
     )
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env={**os.environ, HOLD_ENV: str(marker)}, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
-        while not marker.exists():
-            assert proc.poll() is None, proc.stderr.read()
-            assert time.monotonic() < deadline
-            time.sleep(0.02)
+        wait_for(marker, proc)
         tmp = tmp_path / f"demos.h5{TMP_MARK}{proc.pid}"
         assert tmp.exists() and not (tmp_path / "demos.h5").exists()
         with pytest.raises(StageOrderError, match="rerun stage demos"):

@@ -23,6 +23,7 @@ from pipeline import __version__, artifacts, runner
 from pipeline.artifacts import TMP_MARK, Artifact, write_artifact
 from pipeline.config import load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
+from tests.conftest import wait_for
 from pipeline.stages import ARM
 
 REPO = Path(__file__).resolve().parents[1]
@@ -522,11 +523,7 @@ def test_the_lock_is_released_when_its_holder_dies_and_the_next_holder_cleans_it
     )
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=REPO, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
-        while not marker.exists():
-            assert proc.poll() is None, proc.stderr.read()
-            assert time.monotonic() < deadline
-            time.sleep(0.02)
+        wait_for(marker, proc)
         with pytest.raises(LamicError, match=f"in use by lamic process {proc.pid}; wait for it to finish"):
             with runner.locked(paths):
                 pass

@@ -8,13 +8,12 @@ import os
 import shutil
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
 
 from pipeline.artifacts import HOLD_ENV
-from tests.conftest import LAMIC, SMALL, lamic, run_shipped
+from tests.conftest import LAMIC, SMALL, lamic, run_shipped, wait_for
 
 TOY = "configs/toy.yaml"
 ICUB = "configs/icub_transport.yaml"
@@ -36,11 +35,7 @@ def hold_and_signal(args: list[str], cwd: Path, sig: int) -> tuple[int, str]:
     marker.unlink(missing_ok=True)
     proc = subprocess.Popen([*LAMIC, *args], cwd=cwd, env={**os.environ, HOLD_ENV: str(marker)}, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
-        while not marker.exists():
-            assert proc.poll() is None, proc.stderr.read()
-            assert time.monotonic() < deadline, "the stage never reached its write"
-            time.sleep(0.02)
+        wait_for(marker, proc, 120)
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
     finally:
@@ -85,11 +80,7 @@ def test_a_second_run_on_a_busy_run_folder_refuses_and_changes_nothing(finished,
     marker = work / "held"
     proc = subprocess.Popen([*LAMIC, "run", "--config", TOY, "--quiet"], env={**os.environ, HOLD_ENV: str(marker)}, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not marker.exists():
-            assert proc.poll() is None, proc.stderr.read()
-            assert time.monotonic() < deadline
-            time.sleep(0.02)
+        wait_for(marker, proc)
         second = lamic("run", "--config", TOY)
         assert second.exit_code == 2
         assert f"runs/toy: in use by lamic process {proc.pid}; wait for it to finish" in second.stderr
