@@ -89,7 +89,7 @@ def bench_rollout(config, cdmp: Artifact, repeats: int) -> None:
             ev.model,
             ev.bounds,
             robot.fk_jacobian_batch,
-            cdmp_model.fajen_batch(np.tile(obstacle, (batch, 1)), np.full(batch, 2000.0), np.full(batch, 2.0)),
+            cdmp_model.fajen_batch(np.tile(obstacle, (batch, 1)), np.full(batch, 2000.0), np.full(batch, 2.0), False),
             batch=batch,
             dt=ev.dt,
             n_steps=ev.n_steps,
