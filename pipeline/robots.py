@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.core.chain import Chain
 from pipeline.errors import LamicError
 
 
@@ -33,6 +34,8 @@ class Robot:
     joint_names: tuple[str, ...]
     limits: Limits | None
     task_dim: int
+    # the kinematics as a core.chain.Chain when the compiled rollout kernel applies, else None
+    chain: Chain | None = None
 
     @property
     def n_joints(self) -> int:
@@ -107,6 +110,11 @@ def _rpy_matrix(rpy) -> np.ndarray:
             [-sp, cp * sr, cp * cr],
         ]
     )
+
+
+# pinocchio's axis-aligned revolute joints and their axes
+_REVOLUTE_AXES = {"JointModelRX": np.array([1.0, 0.0, 0.0]), "JointModelRY": np.array([0.0, 1.0, 0.0]),
+                  "JointModelRZ": np.array([0.0, 0.0, 1.0])}
 
 
 def _choices(names) -> str:
@@ -184,6 +192,43 @@ class UrdfArm(Robot):
         self.limits = Limits(lower, upper)
         self._rotation = _rpy_matrix(base_rpy)
         self._offset = np.asarray(base_xyz, dtype=float)
+        self.chain = self._revolute_chain()
+
+    def _revolute_chain(self) -> Chain | None:
+        """The reduced model as a core.chain.Chain with the base folded in, or None if a joint
+        is not revolute (the compiled rollout kernel handles revolute joints only)."""
+        model = self._model
+        column_of = {int(idx): c for c, idx in enumerate(self._index)}
+        n = model.njoints - 1
+        parents, rotations, translations, axes, columns = [], [], [], [], []
+        for i in range(1, model.njoints):
+            joint = model.joints[i]
+            axis = _REVOLUTE_AXES.get(joint.shortname())
+            if joint.shortname() == "JointModelRevoluteUnaligned":
+                axis = np.asarray(joint.extract().axis, dtype=float)
+            if axis is None or joint.idx_q not in column_of:
+                return None
+            placement = model.jointPlacements[i]
+            rotation, translation = placement.rotation.copy(), placement.translation.copy()
+            if model.parents[i] == 0:  # on the root: place it in the world
+                rotation, translation = self._rotation @ rotation, self._rotation @ translation + self._offset
+            parents.append(model.parents[i] - 1)
+            rotations.append(rotation)
+            translations.append(translation)
+            axes.append(axis / np.linalg.norm(axis))
+            columns.append(column_of[joint.idx_q])
+        frame = model.frames[self._frame]
+        if frame.parentJoint == 0:  # a frame on the root link does not move
+            return None
+        return Chain(
+            parents=np.array(parents, dtype=np.int64),
+            rotations=np.array(rotations).reshape(n, 3, 3),
+            translations=np.array(translations).reshape(n, 3),
+            axes=np.array(axes).reshape(n, 3),
+            columns=np.array(columns, dtype=np.int64),
+            tip_joint=int(frame.parentJoint) - 1,
+            tip_offset=frame.placement.translation.copy(),
+        )
 
     def _model_frame(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Position and linear Jacobian of the frame in the URDF root's frame."""

@@ -15,7 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pipeline.core import dmp
+from pipeline.core import dmp, fields
+from pipeline.core.chain import Chain
 
 # fk_jacobian_batch(q (B, n)) -> (x (B, 3), J (B, 3, n))
 BatchKinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -111,3 +112,37 @@ def avoidance_rollouts(
     out = dmp.rollout(model, dt=dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=damping, batch=batch)
     x, xd = coupling.path(out.q[:, -1], out.qd[:, -1])
     return out, x, xd
+
+
+def fajen_rollouts(
+    model,
+    bounds,
+    kinematics: BatchKinematics,
+    chain: Chain | None,
+    *,
+    cutoff: bool,
+    dt: float,
+    n_steps: int,
+    damping: float,
+    pinv_damping: float,
+    compiled: bool = True,
+) -> Callable[[np.ndarray, np.ndarray, np.ndarray], tuple]:
+    """``avoidance_rollouts`` under a batched Fajen field, compiled where the kernel applies.
+
+    The returned function takes obstacles (B, 3) m, gamma (B,) s and beta (B,) 1/rad, row b
+    seeing obstacle b with gamma[b] and beta[b], and returns what ``avoidance_rollouts`` does
+    with batch = B. It is the compiled kernel (core.rollout_kernel) when ``compiled`` is set, the
+    robot is a revolute ``chain`` and the DMP has tanh ``bounds``; otherwise (a point robot,
+    other joints, no bounds) the numpy path, which is the reference. Both agree to rounding.
+    """
+    common = dict(dt=dt, n_steps=n_steps, damping=damping, pinv_damping=pinv_damping)
+    if compiled and chain is not None and bounds is not None:
+        from pipeline.core import rollout_kernel  # numba loads only where a rollout needs it
+
+        return rollout_kernel.Rollouts(model, bounds, chain, cutoff=cutoff, **common)
+
+    def numpy_rollouts(obstacles, gamma, beta):
+        field = lambda x, xd: fields.fajen(x, xd, obstacles, gamma, beta, cutoff=cutoff)  # noqa: E731
+        return avoidance_rollouts(model, bounds, kinematics, field, batch=obstacles.shape[0], **common)
+
+    return numpy_rollouts

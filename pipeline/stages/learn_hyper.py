@@ -67,7 +67,7 @@ from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import dmp as dmp_core
 from pipeline.core import landscape as land
-from pipeline.core.cdmp import avoidance_rollouts
+from pipeline.core.cdmp import fajen_rollouts
 from pipeline.core.crkr import Crkr
 from pipeline.core.metrics import procrustes_distance_batch
 from pipeline.errors import LamicError
@@ -113,7 +113,10 @@ class Evaluator:
         self.safety = config.obstacle.safety_radius
         self.penalty = learn.penalty
         self.margin = learn.margin
-        self.cutoff = spec.fields.fajen.cutoff
+        self.rollouts = fajen_rollouts(
+            self.model, self.bounds, self.robot.fk_jacobian_batch, self.robot.chain, cutoff=spec.fields.fajen.cutoff,
+            dt=self.dt, n_steps=self.n_steps, damping=self.damping, pinv_damping=self.pinv_damping,
+        )  # fmt: skip
 
     def __call__(self, obstacles: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Costs and minimum obstacle distances (m) of rollouts, each shape (B,)."""
@@ -135,17 +138,7 @@ class Evaluator:
         """
         gamma, beta = np.exp(actions[:, 0]), np.exp(actions[:, 1])
         try:
-            out, x, _ = avoidance_rollouts(
-                self.model,
-                self.bounds,
-                self.robot.fk_jacobian_batch,
-                cdmp_model.fajen_batch(obstacles, gamma, beta, self.cutoff),
-                batch=obstacles.shape[0],
-                dt=self.dt,
-                n_steps=self.n_steps,
-                damping=self.damping,
-                pinv_damping=self.pinv_damping,
-            )
+            out, x, _ = self.rollouts(obstacles, gamma, beta)
         except dmp_core.DivergenceError as err:
             raise LamicError(
                 f"learn-hyper: a rollout diverged at {err}; gamma in [{gamma.min():.4g}, {gamma.max():.4g}], "

@@ -1,0 +1,283 @@
+"""The compiled arm rollout: a constrained DMP under a Fajen field, on a revolute chain.
+
+One numba kernel runs, for every row of a batch, the whole integration that core.cdmp's numpy
+path spreads over Python calls: the tanh-space DMP step of core.dmp.rollout, FK and the linear
+Jacobian of a core.chain.Chain, the Fajen field of core.fields.fajen and the damped
+pseudo-inverse of core.cdmp.damped_pinv_apply. The numpy path is the reference: each operation
+here follows its formula and order of evaluation, so well-conditioned rows agree to rounding
+(tests/test_rollout_kernel.py).
+
+The kernel loops over elements, not array slices: numba compiles each slice assignment into
+seconds of extra compile time. ``cache=True`` keeps the machine code in __pycache__, so the
+compile (a few seconds) happens once per machine.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from pipeline.core import dmp as dmp_core
+from pipeline.core.chain import Chain
+
+# Same constants as core.fields (see there): parallel threshold and cancellation switch.
+from pipeline.core.fields import _CANCELLATION, _PARALLEL
+
+# Failure codes of a row, returned by the kernel.
+OK, STATE_NOT_FINITE, COUPLING_NOT_FINITE = 0, 1, 2
+_REASONS = {STATE_NOT_FINITE: "the state is not finite", COUPLING_NOT_FINITE: "the coupling term is not finite"}
+
+
+@njit(cache=True)
+def _fk_jacobian(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q, rot, origin, x, jac):
+    """FK and linear Jacobian of one configuration q (n,) into x (3,), jac (3, n); rot (n, 3, 3)
+    and origin (n, 3) are scratch. See core.chain.fk_jacobian, the reference."""
+    n = parents.shape[0]
+    local = np.empty((3, 3))
+    for i in range(n):
+        angle = q[columns[i]]
+        s, c = math.sin(angle), math.cos(angle)
+        ax, ay, az = axes[i, 0], axes[i, 1], axes[i, 2]
+        # Rodrigues: I + s K + (1 - c) K^2, K the cross-product matrix of the axis
+        t = 1.0 - c
+        rodrigues = (
+            (1.0 - t * (ay * ay + az * az), -s * az + t * ax * ay, s * ay + t * ax * az),
+            (s * az + t * ax * ay, 1.0 - t * (ax * ax + az * az), -s * ax + t * ay * az),
+            (-s * ay + t * ax * az, s * ax + t * ay * az, 1.0 - t * (ax * ax + ay * ay)),
+        )
+        for r in range(3):
+            for k in range(3):
+                local[r, k] = (
+                    rotations[i, r, 0] * rodrigues[0][k]
+                    + rotations[i, r, 1] * rodrigues[1][k]
+                    + rotations[i, r, 2] * rodrigues[2][k]
+                )
+        p = parents[i]
+        if p < 0:
+            for r in range(3):
+                origin[i, r] = translations[i, r]
+                for k in range(3):
+                    rot[i, r, k] = local[r, k]
+        else:
+            for r in range(3):
+                origin[i, r] = origin[p, r] + (
+                    rot[p, r, 0] * translations[i, 0] + rot[p, r, 1] * translations[i, 1] + rot[p, r, 2] * translations[i, 2]
+                )
+                for k in range(3):
+                    rot[i, r, k] = rot[p, r, 0] * local[0, k] + rot[p, r, 1] * local[1, k] + rot[p, r, 2] * local[2, k]
+    for r in range(3):
+        x[r] = origin[tip_joint, r] + (
+            rot[tip_joint, r, 0] * tip_offset[0] + rot[tip_joint, r, 1] * tip_offset[1] + rot[tip_joint, r, 2] * tip_offset[2]
+        )
+        for j in range(n):
+            jac[r, j] = 0.0
+    i = tip_joint
+    while i >= 0:
+        w0 = rot[i, 0, 0] * axes[i, 0] + rot[i, 0, 1] * axes[i, 1] + rot[i, 0, 2] * axes[i, 2]
+        w1 = rot[i, 1, 0] * axes[i, 0] + rot[i, 1, 1] * axes[i, 1] + rot[i, 1, 2] * axes[i, 2]
+        w2 = rot[i, 2, 0] * axes[i, 0] + rot[i, 2, 1] * axes[i, 1] + rot[i, 2, 2] * axes[i, 2]
+        d0, d1, d2 = x[0] - origin[i, 0], x[1] - origin[i, 1], x[2] - origin[i, 2]
+        col = columns[i]
+        jac[0, col] = w1 * d2 - w2 * d1
+        jac[1, col] = w2 * d0 - w0 * d2
+        jac[2, col] = w0 * d1 - w1 * d0
+        i = parents[i]
+
+
+@njit(cache=True)
+def fk_jacobian_batch(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q):
+    """Compiled FK and Jacobian for a batch: q (B, n) -> x (B, 3) m, jac (B, 3, n) m/rad."""
+    batch, n = q.shape
+    x = np.empty((batch, 3))
+    jac = np.empty((batch, 3, n))
+    rot = np.empty((n, 3, 3))
+    origin = np.empty((n, 3))
+    for b in range(batch):
+        _fk_jacobian(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q[b], rot, origin, x[b], jac[b])
+    return x, jac
+
+
+@njit(cache=True)
+def _fajen(x, xd, o, gamma, beta, cutoff, out):
+    """core.fields.fajen for one 3-D point into out (3,)."""
+    a0, a1, a2 = o[0] - x[0], o[1] - x[1], o[2] - x[2]
+    along = a0 * xd[0] + a1 * xd[1] + a2 * xd[2]
+    speed2 = xd[0] * xd[0] + xd[1] * xd[1] + xd[2] * xd[2]
+    scale2 = (a0 * a0 + a1 * a1 + a2 * a2) * speed2
+    across2 = scale2 - along * along
+    if across2 < _CANCELLATION * _CANCELLATION * scale2:
+        c0, c1, c2 = a1 * xd[2] - a2 * xd[1], a2 * xd[0] - a0 * xd[2], a0 * xd[1] - a1 * xd[0]
+        across2 = c0 * c0 + c1 * c1 + c2 * c2
+    active = across2 > _PARALLEL * _PARALLEL * scale2
+    if cutoff:
+        active = active and along > 0.0
+    if not active:
+        out[0] = out[1] = out[2] = 0.0
+        return
+    across = math.sqrt(across2)
+    phi = math.atan2(across, along)
+    gain = gamma * phi * math.exp(-beta * phi) / across
+    out[0] = gain * (xd[0] * along - a0 * speed2)
+    out[1] = gain * (xd[1] * along - a1 * speed2)
+    out[2] = gain * (xd[2] * along - a2 * speed2)
+
+
+@njit(cache=True)
+def _damped_pinv(jac, p_x, damping, out):
+    """J^T (J J^T + damping^2 I)^-1 p_x for one J (3, n) into out (n,), by a 3 x 3 Cholesky."""
+    n = jac.shape[1]
+    g = np.empty((3, 3))
+    for r in range(3):
+        for k in range(r + 1):
+            acc = 0.0
+            for j in range(n):
+                acc += jac[r, j] * jac[k, j]
+            g[r, k] = acc
+        g[r, r] += damping * damping
+    l00 = math.sqrt(g[0, 0])
+    l10 = g[1, 0] / l00
+    l20 = g[2, 0] / l00
+    l11 = math.sqrt(g[1, 1] - l10 * l10)
+    l21 = (g[2, 1] - l20 * l10) / l11
+    l22 = math.sqrt(g[2, 2] - l20 * l20 - l21 * l21)
+    z0 = p_x[0] / l00
+    z1 = (p_x[1] - l10 * z0) / l11
+    z2 = (p_x[2] - l20 * z0 - l21 * z1) / l22
+    y2 = z2 / l22
+    y1 = (z1 - l21 * y2) / l11
+    y0 = (z0 - l10 * y1 - l20 * y2) / l00
+    for j in range(n):
+        out[j] = jac[0, j] * y0 + jac[1, j] * y1 + jac[2, j] * y2
+
+
+@njit(cache=True)
+def _rollouts(
+    parents, rotations, translations, axes, columns, tip_joint, tip_offset,
+    pull, kp, drag, gain, dt, start, start_velocity, half_range, centre, damping,
+    obstacles, gamma, beta, cutoff, pinv_damping,
+    xi, xid, q, qd, coupling, x, xd, failure,
+):  # fmt: skip
+    """Every row's rollout into the output arrays (B, K + 1, n) and (B, K + 1, 3); failure (B, 2)
+    gets (code, step) of a row's first failure, code OK if none. Follows core.dmp.rollout."""
+    batch, steps, n = xi.shape
+    n_steps = steps - 1
+    rot = np.empty((n, 3, 3))
+    origin = np.empty((n, 3))
+    jac = np.empty((3, n))
+    pos = np.empty(3)
+    vel = np.empty(3)
+    p_x = np.empty(3)
+    p_q = np.empty(n)
+    slope = np.empty(n)
+    s = np.empty(n)
+    v = np.empty(n)
+    for b in range(batch):
+        failure[b, 0] = OK
+        failure[b, 1] = 0
+        for j in range(n):
+            s[j] = start[j]
+            v[j] = start_velocity[j]
+        for k in range(steps):
+            finite = True
+            for j in range(n):
+                th = math.tanh(s[j])
+                slope[j] = half_range[j] * (1.0 - th * th)
+                xi[b, k, j] = s[j]
+                xid[b, k, j] = v[j]
+                q[b, k, j] = half_range[j] * th + centre[j]
+                qd[b, k, j] = slope[j] * v[j]
+                finite = finite and math.isfinite(s[j]) and math.isfinite(v[j])
+            if not finite:
+                failure[b, 0] = STATE_NOT_FINITE
+                failure[b, 1] = k
+                break
+            _fk_jacobian(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q[b, k], rot, origin, pos, jac)
+            for r in range(3):
+                acc = 0.0
+                for j in range(n):
+                    acc += jac[r, j] * qd[b, k, j]
+                vel[r] = acc
+                x[b, k, r] = pos[r]
+                xd[b, k, r] = vel[r]
+            if k == n_steps:
+                break
+            _fajen(pos, vel, obstacles[b], gamma[b], beta[b], cutoff, p_x)
+            _damped_pinv(jac, p_x, pinv_damping, p_q)
+            for j in range(n):
+                coupling[b, k, j] = p_q[j]
+                finite = finite and math.isfinite(p_q[j])
+            if not finite:
+                failure[b, 0] = COUPLING_NOT_FINITE
+                failure[b, 1] = k
+                break
+            for j in range(n):
+                acc = pull[k, j] - kp * s[j] - drag * v[j]
+                acc = acc + slope[j] / (slope[j] * slope[j] + damping * damping) * p_q[j]
+                v[j] = v[j] + gain * acc
+                s[j] = s[j] + dt * v[j]
+
+
+class Rollouts:
+    """Compiled core.cdmp.avoidance_rollouts under a batched Fajen field, for one DMP and chain.
+
+    The forcing term is computed once here; each call rolls out a batch.
+
+    Parameters
+    ----------
+    model : core.dmp.Dmp
+        Fitted in tanh space.
+    bounds : core.dmp.TanhBounds
+    chain : core.chain.Chain
+    cutoff : bool
+        core.fields.fajen's cut-off.
+    dt, n_steps, damping, pinv_damping
+        As for core.cdmp.avoidance_rollouts.
+    """
+
+    def __init__(self, model, bounds, chain: Chain, *, cutoff: bool, dt: float, n_steps: int, damping: float, pinv_damping: float):
+        if dt <= 0 or n_steps < 1:
+            raise ValueError(f"need dt > 0 and n_steps >= 1, got dt={dt}, n_steps={n_steps}")
+        self.model, self.bounds, self.chain = model, bounds, chain
+        self.cutoff, self.dt, self.damping, self.pinv_damping = bool(cutoff), dt, damping, pinv_damping
+        self.t = np.arange(n_steps + 1) * dt
+        omega = dmp_core.phase(self.t, model.tau, model.alpha)
+        forcing = dmp_core.forcing_features(omega, model.centres, model.widths) @ model.weights.T
+        self.pull = np.ascontiguousarray(model.kp * model.goal + forcing)  # as in core.dmp.rollout
+
+    def __call__(self, obstacles: np.ndarray, gamma: np.ndarray, beta: np.ndarray):
+        """Row b sees obstacle b (B, 3) m with gamma[b] (s) and beta[b] (1/rad), each (B,).
+
+        Returns
+        -------
+        rollout : core.dmp.Rollout
+        x, xd : ndarray, shape (B, n_steps + 1, 3)
+            m and m/s.
+
+        Raises
+        ------
+        core.dmp.DivergenceError
+            At the earliest step at which any row's state or coupling stopped being finite.
+        """
+        model, bounds, chain, t = self.model, self.bounds, self.chain, self.t
+        obstacles = np.ascontiguousarray(obstacles, dtype=float)
+        batch, n = obstacles.shape[0], model.start.shape[0]
+        shape = (batch, t.shape[0], n)
+        xi, xid, q, qd, coupling = (np.zeros(shape) for _ in range(5))
+        x, xd = np.zeros((batch, t.shape[0], 3)), np.zeros((batch, t.shape[0], 3))
+        failure = np.zeros((batch, 2), dtype=np.int64)
+        _rollouts(
+            chain.parents, chain.rotations, chain.translations, chain.axes, chain.columns, chain.tip_joint, chain.tip_offset,
+            self.pull, model.kp, model.tau * model.kv, self.dt / model.tau**2, self.dt,
+            np.asarray(model.start, dtype=float), np.asarray(model.start_velocity, dtype=float),
+            bounds.half_range, bounds.centre, self.damping,
+            obstacles, np.ascontiguousarray(gamma, dtype=float), np.ascontiguousarray(beta, dtype=float), self.cutoff,
+            self.pinv_damping, xi, xid, q, qd, coupling, x, xd, failure,
+        )  # fmt: skip
+        failed = np.flatnonzero(failure[:, 0] != OK)
+        if failed.size:
+            first = failed[np.argmin(failure[failed, 1])]
+            step = int(failure[first, 1])
+            raise dmp_core.DivergenceError(step, float(t[step]), _REASONS[int(failure[first, 0])])
+        return dmp_core.Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=coupling), x, xd
