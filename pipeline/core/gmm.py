@@ -54,8 +54,9 @@ def log_gaussian(x: np.ndarray, means: np.ndarray, covariances: np.ndarray) -> n
     """
     chol = np.linalg.cholesky(covariances)  # (H, D, D)
     diff = x[None, :, :] - means[:, None, :]  # (H, N, D)
-    # Solve L z = diff^T for each component: z has the Mahalanobis terms.
-    z = np.linalg.solve(chol, diff.transpose(0, 2, 1))  # (H, D, N)
+    # z = L^-1 diff^T for each component holds the Mahalanobis terms. With D << N, inverting the
+    # D x D factor once and multiplying is several times faster than an N-column solve.
+    z = np.linalg.inv(chol) @ diff.transpose(0, 2, 1)  # (H, D, N)
     maha = np.sum(z * z, axis=1)  # (H, N)
     log_det = 2.0 * np.sum(np.log(np.diagonal(chol, axis1=1, axis2=2)), axis=1)  # (H,)
     d = x.shape[1]
@@ -96,7 +97,7 @@ def _m_step(x: np.ndarray, resp: np.ndarray, reg: np.ndarray):
     weights = resp.sum(axis=0)  # (H,)
     means = (resp.T @ x) / weights[:, None]
     diff = x[None, :, :] - means[:, None, :]  # (H, N, D)
-    cov = np.einsum("hn,hnd,hne->hde", resp.T, diff, diff) / weights[:, None, None]
+    cov = (resp.T[:, :, None] * diff).transpose(0, 2, 1) @ diff / weights[:, None, None]  # sum_n r_hn d d^T
     cov = 0.5 * (cov + cov.transpose(0, 2, 1)) + np.diag(reg)
     return weights / x.shape[0], means, cov
 

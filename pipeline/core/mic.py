@@ -93,7 +93,9 @@ def lqt_gains(
         block = su_blocks[i].T @ q_blocks[:, i]  # (T, m n, d)
         weighted[:, :, i * d : (i + 1) * d] = block
         hessian += block @ su_blocks[i]
-    first = np.linalg.solve(hessian, weighted)[:, :n, :]  # first command's rows of (31)
+    # The first command's rows of (31), H^-1 W [:n]. H is symmetric, so those rows of H^-1 are the
+    # transpose of its first n columns: n right-hand sides instead of (m + 1) d.
+    first = np.linalg.solve(hessian, np.broadcast_to(np.eye(horizon * n)[:, :n], (steps, horizon * n, n))).transpose(0, 2, 1) @ weighted
     gain = -first @ sx  # (T, n, d)
     feedforward = np.einsum("tkj,tj->tk", first, reference[window].reshape(steps, -1))
     return gain, feedforward
