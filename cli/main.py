@@ -2,23 +2,30 @@
 
 Every user-fixable problem arrives as a LamicError and leaves as one line on stderr with exit
 status 2; an interrupted command says so and exits 130.
+
+Importing this module loads typer and the stage table only: the runner, the config models
+(pydantic), numpy and h5py are imported by the commands that use them, so that `lamic --help` and
+`lamic <command> --help` start fast (issue 13). tests/test_startup.py holds that line.
 """
 
 from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from pipeline import __version__, compare, progress, runner
-from pipeline.config import Config, load_config
 from pipeline.errors import LamicError
 from pipeline.stages import PIPELINES, Stage
+
+if TYPE_CHECKING:
+    from pipeline import runner
+    from pipeline.config import Config
 
 app = typer.Typer(
     name="lamic",
@@ -60,12 +67,17 @@ def _guarded(fn):
 
 
 def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
+    from pipeline import runner
+    from pipeline.config import load_config
+
     cfg = load_config(config, sets or [])
     return cfg, runner.Paths(root=Path("."), name=cfg.run.name)
 
 
 def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, skip: str):
     """Run a stage unless it is fresh (and not forced); say which, unless quiet."""
+    from pipeline import progress, runner
+
     current = runner.statuses(cfg, paths)
     if current[stage.name].fresh and not force:
         if not quiet:
@@ -95,6 +107,8 @@ def _stage_help(name: str) -> str:
 
 
 def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool) -> None:
+    from pipeline import runner
+
     cfg, paths = _setup(config, sets)
     stages = runner.pipeline_for(cfg)
     if name not in stages:
@@ -158,6 +172,8 @@ def run_command(
 def _run_pipeline(cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, until: str | None = None) -> None:
     """Run a config's stale stages in order (up to ``until``), its companion runs before the stage
     that reads them."""
+    from pipeline import runner
+
     stages = runner.pipeline_for(cfg)
     if until is not None and until not in stages:
         raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
@@ -201,7 +217,7 @@ def baseline_command(
     """Run each config under every seed (runs <name>-seed<k>, the config's own seed as <name>)
     and write <out>/<name>.json: per metric the mean, std and n over the seeds, the better
     direction and the tolerance `lamic compare` judges by (the rule is in pipeline.baseline)."""
-    from pipeline import artifacts, baseline
+    from pipeline import artifacts, baseline, compare, runner
 
     chosen = _seed_list(seeds)
     made_at = baseline.commit()  # before the runs: the files this command writes make the tree dirty
@@ -234,6 +250,8 @@ def compare_command(
     verdict of better, worse, within or changed; exits 1 if a gated metric is worse beyond its
     tolerance or missing. With three or more files, show them side by side. Both list the config
     keys that differ. Reads the files (and their runs' artifacts for the params); writes nothing."""
+    from pipeline import compare
+
     if len(files) < 2:
         raise LamicError("compare needs NEW BASELINE, or three or more metrics files")
     if len(files) > 2:
@@ -254,7 +272,10 @@ def compare_command(
 def status_command(config: ConfigOption, set_: SetOption = None):
     """Print each stage as fresh, stale, missing or incomplete, with the reason. Reads the config
     and runs/<run>/; writes nothing."""
+    from pipeline import runner
+
     cfg, paths = _setup(config, set_)
+    _numpy_without_blas_threads()
     for s in runner.statuses(cfg, paths).values():
         typer.echo(f"{s.stage:<12} {s.state:<10} {s.reason}".rstrip())
     readers: dict[tuple[str, Path], list[str]] = {}
@@ -265,8 +286,26 @@ def status_command(config: ConfigOption, set_: SetOption = None):
         typer.echo(f"{key} = {path} (read by {', '.join(names)})")
 
 
+def _numpy_without_blas_threads() -> None:
+    """Load numpy with a single OpenBLAS thread, for a command that does no linear algebra
+    (status reads artifacts and hashes them): OpenBLAS starts a thread per core and sets up its
+    buffers as numpy loads, some 50 ms of a command's start on a 2-core machine. Nothing else
+    changes: a process that has numpy already (a test calling the CLI in-process) or whose user
+    chose the thread count is left alone, and the variable is gone again once numpy is loaded, so
+    no later import or child process sees it."""
+    if "numpy" in sys.modules or any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")):
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    try:
+        import numpy  # noqa: F401
+    finally:
+        del os.environ["OPENBLAS_NUM_THREADS"]
+
+
 def _version(value: bool):
     if value:
+        from pipeline import __version__
+
         typer.echo(f"lamic {__version__}")
         raise typer.Exit()
 

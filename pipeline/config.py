@@ -7,6 +7,8 @@ in every default, so an artifact can store exactly what its stage ran with.
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import re
 from pathlib import Path
@@ -53,6 +55,13 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping
 
 def parse_yaml(text: str, source: str) -> Any:
     """Parse YAML text safely; a syntax error or a forbidden tag is a one-line LamicError."""
+    # A config's companion runs (runner.companions) load the same file again, once per seed; the
+    # pure-Python parse is ~10 ms of `lamic status` each time. A copy, as callers edit the result.
+    return copy.deepcopy(_parse_yaml(text, source))
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_yaml(text: str, source: str) -> Any:
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
     except yaml.YAMLError as err:

@@ -5,6 +5,9 @@ with, was computed from the config sections the stage reads as they are now (and
 seed, for a stochastic stage) and from input artifacts whose content is what it recorded, every
 report file it wrote is unchanged, and every upstream stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
 order in the YAML changes nothing either because the validated sections are compared.
+
+numpy (and through pipeline.artifacts, h5py) is imported where it is used: `lamic status` loads
+no stage module and `lamic --help` not even this one (issue 13, a fast start).
 """
 
 from __future__ import annotations
@@ -16,9 +19,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from pipeline import __version__, artifacts
+import pipeline
+from pipeline import artifacts
 from pipeline.artifacts import Artifact
 from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
@@ -108,7 +110,8 @@ def _companion_statuses(stage: Stage, config: Config, paths: Paths) -> dict[str,
     for other in companions(config):
         if other.run.name == config.run.name:
             raise LamicError(f"{config.source}: report.setups: {other.source} has this run's name {other.run.name!r}")
-        out[other.run.name] = statuses(other, Paths(paths.root, other.run.name))[stage.companion_input]
+        # Only that stage and its upstream: the companion's later stages (its report) say nothing here.
+        out[other.run.name] = statuses(other, Paths(paths.root, other.run.name), until=stage.companion_input)[stage.companion_input]
     return out
 
 
@@ -145,8 +148,9 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     def stale(reason: str) -> Status:
         return Status(stage.name, "stale", reason, content)
 
-    if art.attrs.get("lamic_version") != __version__:
-        return stale(f"written by lamic {art.attrs.get('lamic_version')}, this is {__version__}")
+    version = pipeline.__version__
+    if art.attrs.get("lamic_version") != version:
+        return stale(f"written by lamic {art.attrs.get('lamic_version')}, this is {version}")
     changed = _diff(art.config, section_dump(config, stage.sections))
     if changed:
         return stale("config changed: " + ", ".join(changed))
@@ -182,11 +186,14 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     return Status(stage.name, "fresh", content=content)
 
 
-def statuses(config: Config, paths: Paths) -> dict[str, Status]:
-    """Status of every stage of the config's pipeline, by name, in pipeline order."""
+def statuses(config: Config, paths: Paths, until: str | None = None) -> dict[str, Status]:
+    """Status of every stage of the config's pipeline, by name, in pipeline order; with ``until``,
+    of the stages up to and including that one only."""
     out: dict[str, Status] = {}
     for stage in pipeline_for(config).values():
         out[stage.name] = stage_status(stage, config, paths, out)
+        if stage.name == until:
+            break
     return out
 
 
@@ -244,6 +251,8 @@ def execute(
     ``upstream`` is the caller's ``statuses`` of this very moment, if it has them.
     Returns the artifact's path and the stage's result (for its summary and warnings).
     """
+    import numpy as np
+
     upstream = upstream if upstream is not None else statuses(config, paths)
     for name in stage.inputs:
         up = upstream[name]

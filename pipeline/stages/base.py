@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import importlib
-
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:  # only for the annotations: `lamic --help` must not load numpy, h5py or pydantic
+    import numpy as np
 
-from pipeline.artifacts import Artifact, Data
-from pipeline.config import Config
+    from pipeline.artifacts import Artifact, Data
+    from pipeline.config import Config
 
 
 # Prefix of a companion run's artifact among a stage's inputs: "companion:<run name>".
@@ -31,7 +32,7 @@ class StageResult:
 
 
 # run(config, inputs by stage name, the stage's random generator, reports folder) -> StageResult
-StageFn = Callable[[Config, dict[str, Artifact], np.random.Generator, Path], StageResult]
+StageFn = Callable[["Config", "dict[str, Artifact]", "np.random.Generator", Path], StageResult]
 
 
 @dataclass(frozen=True)
