@@ -2,7 +2,9 @@
 
 One YAML file is one experiment. Each stage reads its own sections (see pipeline.stages); the
 models below reject unknown keys, wrong types, NaN or infinity and out-of-range values, and fill
-in every default, so an artifact can store exactly what its stage ran with.
+in every default, so an artifact can store exactly what its stage ran with. Every size a stage
+will allocate from the config is bounded at validation (see Bounds), and so is the YAML itself:
+its size, nesting and aliases. Every refusal is one LamicError line, values quoted in it cut short.
 """
 
 from __future__ import annotations
@@ -10,7 +12,10 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import os
 import re
+import reprlib
+import stat
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
@@ -20,15 +25,204 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, 
 from pipeline.errors import LamicError
 
 # --------------------------------------------------------------------------------------------
+# Bounds
+#
+# Every size a stage allocates from config values, and every input the loader reads, is bounded
+# here, in one place, and checked at validation, before any stage allocates anything. The bounds
+# come from the problem's scales, with 100x or more of room over the shipped configs (the toy: a
+# 0.2 s demonstration of 201 samples, a scan of 12 x 10 paths of at most 1001 samples, CDMP rollouts
+# of 200-1000 steps; the arm: 5 demonstrations of at most 465 samples, a 200-step CDMP, GMMs of 5
+# components in 15 dimensions, 5 CrKR runs of 820 samples, an LQT horizon of 10 steps for 7 joints),
+# and from the machine's 24 GiB: no stage's estimated working set may exceed MAX_BYTES.
+
+MAX_SAMPLES = 100_000  # samples of one demonstration or path: duration / dt + 1
+MAX_TOTAL_SAMPLES = 1_000_000  # samples of all demonstrations together (as stages.demos.MAX_SAMPLES)
+MAX_STEPS = 20_000  # integration steps of one CDMP rollout: the movement's duration / train_cdmp.dt
+MAX_BYTES = 4 << 30  # 4 GiB: the largest estimated working set of one stage's arrays
+# Estimates of those working sets, bytes per element of the sizes they multiply, measured:
+GMM_BYTES = 24  # EM (core.gmm): three (H, N, D) double arrays
+CRKR_BYTES = 8  # CrKR (core.crkr): per run, a packed Cholesky factor of n (n + 1) / 2 doubles
+LQT_BYTES = 40  # batch LQT gains (core.mic.lqt_gains): ~34-40 bytes per T (m n)^2, measured
+ROLLOUT_BYTES = 80  # learn-hyper's batched rollouts: ~10 (rows, T, n) double arrays
+ROLLOUT_ROWS = 400  # rows of one batched rollout (stages.learn_hyper.BATCH)
+MAX_MAGNITUDE = 1e6  # largest |length| (m), |angle| (rad) or time (s): 10^6 times the problem's scale
+MIN_DURATION = 1e-3  # s, shortest movement: 100x below the scan's shortest 0.1 s
+MIN_PATH = 1e-6  # m, shortest toy demonstration from start to goal: a path of no length has no shape
+MAX_SEED = 2**63 - 1  # the largest int64: numpy arrays and HDF5 attributes of seeds hold every seed exactly
+MAX_NAME = 256  # characters of a name in a config: a model, a joint, a frame
+MAX_PATH = 4096  # characters of a file path in a config (Linux's PATH_MAX)
+# YAML input
+MAX_CONFIG_BYTES = 1 << 20  # 1 MiB; the shipped configs are ~10 KB
+MAX_DEPTH = 100  # levels of nesting, aliases expanded; the shipped configs nest 5 deep
+MAX_NODES = 10_000  # values in one document, aliases expanded; the shipped configs hold ~300
+MAX_ECHO = 80  # characters of a value quoted in a message
+
+
+def clip(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` cut to ``limit`` characters, an ellipsis marking the cut."""
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+_ECHO = reprlib.Repr()
+_ECHO.maxlevel, _ECHO.maxstring, _ECHO.maxother, _ECHO.maxlong = 3, MAX_ECHO, MAX_ECHO, MAX_ECHO
+
+
+def echo(value: Any) -> str:
+    """repr(value) as a message quotes it: bounded work whatever the value, at most MAX_ECHO characters."""
+    try:
+        return clip(_ECHO.repr(value))
+    except ValueError:  # an int beyond Python's 4300 digits of str(), as YAML's 0x... forms make
+        return f"an integer of {value.bit_length():,} bits" if isinstance(value, int) else type(value).__name__
+
+
+def _key(part: Any) -> str:
+    """A key of a location (a name, an index or a YAML key of any type) for a message."""
+    return clip(part if isinstance(part, str) else echo(part), MAX_ECHO // 2)
+
+
+def _count(x: float) -> str:
+    """A size for a message: 12,345 or, beyond the integers one would write out, 1.23e+310 (or inf)."""
+    return f"{x:,.0f}" if x < 1e7 else f"{x:.3g}"
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.3g} GiB"
+
+
+def check_size(what: str, size: float, limit: float, unit: str, hint: str) -> None:
+    """Refuse a size beyond its bound: ``what = size unit; at most limit allowed: hint``.
+
+    Raises ValueError (inside a model validator pydantic names the section) for the config models;
+    stages that learn a size only from their input (recorded demonstrations) call it through
+    ``refuse_size``.
+    """
+    if not size <= limit:  # also refuses nan
+        raise ValueError(f"{what} = {_count(size)} {unit}; at most {_count(limit)} allowed: {hint}")
+
+
+def check_bytes(what: str, n_bytes: float, hint: str) -> None:
+    """Refuse an estimated working set beyond MAX_BYTES."""
+    if not n_bytes <= MAX_BYTES:
+        raise ValueError(f"{what} = about {_gib(n_bytes)} of arrays; at most {_gib(MAX_BYTES)} allowed: {hint}")
+
+
+def refuse_size(source: str, check, *args) -> None:
+    """Run ``check_size`` or ``check_bytes`` for a stage: a refusal is a LamicError naming ``source``."""
+    try:
+        check(*args)
+    except ValueError as err:
+        raise LamicError(f"{source}: {err}") from None
+
+
+def steps_bound(tau: float, dt: float, key: str = "train_cdmp.dt") -> None:
+    """A CDMP rollout of a ``tau`` s movement at step ``dt``: at most MAX_STEPS steps."""
+    check_size(f"{key}: {tau:.4g} s / {dt:.4g} s", tau / dt, MAX_STEPS, "integration steps",
+               f"raise {key} or shorten the movement")
+
+
+def gmm_bound(samples: float, components: int, dim: int) -> None:
+    """EM of ``components`` Gaussians on ``samples`` points in ``dim`` dimensions."""
+    check_bytes(f"fit.components: EM of {components} components on {_count(samples)} samples in {dim} dimensions",
+                GMM_BYTES * samples * components * dim, "lower fit.components, or record fewer samples")
+
+
+def lqt_bound(steps: float, horizon: int, joints: int) -> None:
+    """The batch LQT gains of ``steps`` steps, horizon m and n joints: ~LQT_BYTES T (m n)^2."""
+    check_bytes(f"control.horizon: the LQT gains of {_count(steps)} steps x (horizon {horizon} x {joints} joints)^2",
+                LQT_BYTES * steps * (horizon * joints) ** 2, "lower control.horizon, or raise train_cdmp.dt")
+
+
+def rollout_bound(steps: float, joints: int) -> None:
+    """learn-hyper's batched rollouts: ROLLOUT_ROWS rows of ``steps`` steps and ``joints`` joints."""
+    check_bytes(f"train_cdmp.dt: learn-hyper's rollouts of {ROLLOUT_ROWS} x {_count(steps)} steps x {joints} joints",
+                ROLLOUT_BYTES * ROLLOUT_ROWS * steps * max(joints, 3), "raise train_cdmp.dt or shorten the movement")
+
+
+# --------------------------------------------------------------------------------------------
 # YAML
+
+MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 class _Loader(yaml.SafeLoader):
     """SafeLoader (no object-constructing tags) that reads 1e-3 as a float and refuses duplicates.
 
     PyYAML follows YAML 1.1, where a float needs a dot, so ``1e-3`` would load as the string
-    "1e-3". The extra resolver accepts the YAML 1.2 forms.
+    "1e-3". The extra resolver accepts the YAML 1.2 forms. Merge keys (``<<: *defaults``) work as
+    in yaml.safe_load; an explicit key overrides a merged one, as the merge key's spec says.
+
+    While composing, it bounds the nesting to MAX_DEPTH levels and the document to MAX_NODES
+    values, both counted with every alias expanded, as pydantic and every message would see them:
+    a deeply nested value cannot exhaust the stack, nor a small file of nested aliases ("billion
+    laughs") the memory. An alias inside its own anchor (a cycle) is refused.
     """
+
+    def compose_document(self):
+        self._depth = 0  # levels of the nodes being composed
+        self._deepest = 0  # deepest level reached, aliases expanded, within the current node
+        self._nodes = 0  # values so far, aliases expanded
+        self._shapes: dict[str, tuple[int, int]] = {}  # anchor -> (values, levels) of its node
+        self._flat: set[int] = set()  # mapping nodes whose merge keys are resolved (and keys checked)
+        return super().compose_document()
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            shape = self._shapes.get(event.anchor)
+            if shape is None and event.anchor in self.anchors:
+                raise yaml.composer.ComposerError(
+                    None, None, f"alias *{clip(event.anchor)} lies inside its own anchor (a cycle)", event.start_mark
+                )
+            if shape is not None:
+                self._grow(shape[0], self._depth + shape[1], event.start_mark)
+            return super().compose_node(parent, index)
+        self._depth += 1
+        nodes, outer = self._nodes, self._deepest
+        self._deepest = 0
+        self._grow(1, self._depth, event.start_mark)
+        node = super().compose_node(parent, index)
+        if event.anchor is not None:
+            self._shapes[event.anchor] = (self._nodes - nodes, self._deepest - self._depth + 1)
+        self._depth -= 1
+        self._deepest = max(self._deepest, outer)
+        return node
+
+    def flatten_mapping(self, node: yaml.MappingNode) -> None:
+        """Resolve merge keys as the merge key's spec says: the mapping's own keys override merged
+        ones, and of a list of merged mappings the earlier override the later. (PyYAML 6.0.4's own
+        lets the later win unless the key's string happens to be interned.)"""
+        if id(node) in self._flat:
+            return
+        self._flat.add(id(node))
+        merged, own = [], []
+        for key_node, value_node in node.value:
+            if key_node.tag == MERGE_TAG:
+                for source in value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]:
+                    if not isinstance(source, yaml.MappingNode):
+                        raise yaml.constructor.ConstructorError(
+                            "while constructing a mapping", node.start_mark,
+                            f"expected a mapping or list of mappings for merging, but found {source.id}", source.start_mark,
+                        )
+                    self.flatten_mapping(source)
+                    merged.append(source.value)
+            else:
+                if key_node.tag == "tag:yaml.org,2002:value":
+                    key_node.tag = "tag:yaml.org,2002:str"
+                own.append((key_node, value_node))
+        if merged:  # construct_mapping lets a later pair win
+            node.value = [pair for pairs in reversed(merged) for pair in pairs] + own
+
+    def _grow(self, nodes: int, depth: int, mark) -> None:
+        self._nodes += nodes
+        self._deepest = max(self._deepest, depth)
+        if depth > MAX_DEPTH:
+            raise yaml.composer.ComposerError(
+                None, None, f"values nested more than {MAX_DEPTH} levels deep (aliases expanded)", mark
+            )
+        if self._nodes > MAX_NODES:
+            raise yaml.composer.ComposerError(
+                None, None, f"more than {MAX_NODES:,} values (aliases expanded); a config holds a few hundred", mark
+            )
 
 
 _Loader.add_implicit_resolver(
@@ -38,15 +232,56 @@ _Loader.add_implicit_resolver(
 )
 
 
-def _mapping_without_duplicates(loader: _Loader, node: yaml.MappingNode) -> dict:
+def _scalar_or_refusal(construct):
+    """A scalar constructor whose ValueError (an integer of more than Python's 4300 digits, a date
+    such as 2001-13-45) is a YAML error at the scalar's line."""
+
+    def constructor(loader: _Loader, node: yaml.ScalarNode):
+        try:
+            return construct(loader, node)
+        except (ValueError, OverflowError) as err:
+            problem = " ".join(str(err).split(":")[0].split(";")[0].split())
+            raise yaml.constructor.ConstructorError(None, None, f"{node.tag.rsplit(':', 1)[-1]} {echo(node.value)}: {problem}", node.start_mark) from None
+
+    return constructor
+
+
+for _tag, _construct in (("int", yaml.constructor.SafeConstructor.construct_yaml_int),
+                         ("float", yaml.constructor.SafeConstructor.construct_yaml_float),
+                         ("timestamp", yaml.constructor.SafeConstructor.construct_yaml_timestamp)):
+    _Loader.add_constructor(f"tag:yaml.org,2002:{_tag}", _scalar_or_refusal(_construct))
+# YAML 1.1's "=" (the value key) is a plain string here, as a key (where SafeLoader makes it one
+# too) and as a value.
+_Loader.add_constructor("tag:yaml.org,2002:value", yaml.constructor.SafeConstructor.construct_yaml_str)
+
+
+def _check_keys(loader: _Loader, node: yaml.MappingNode) -> None:
+    """Refuse a mapping's duplicate or non-scalar keys, in it and in the mappings it merges."""
+    if id(node) in loader._flat:  # checked before its merge keys were resolved
+        return
     seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node)
-        if key in seen:
+    for key_node, value_node in node.value:
+        if key_node.tag == MERGE_TAG:  # merged keys may be overridden; construct_mapping merges
+            for merged in value_node.value if isinstance(value_node, yaml.SequenceNode) else [value_node]:
+                if isinstance(merged, yaml.MappingNode):
+                    _check_keys(loader, merged)
+            continue
+        if not isinstance(key_node, yaml.ScalarNode):
             raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r}", key_node.start_mark
+                None, None, f"a key must be a plain name, not a {key_node.id}", key_node.start_mark
             )
-        seen.add(key)
+        key = loader.construct_object(key_node)
+        try:
+            duplicate = key in seen
+            seen.add(key)
+        except TypeError:  # an unhashable scalar, such as a !!binary key
+            raise yaml.constructor.ConstructorError(None, None, f"key {echo(key)} is not a name", key_node.start_mark) from None
+        if duplicate:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {echo(key)}", key_node.start_mark)
+
+
+def _mapping_without_duplicates(loader: _Loader, node: yaml.MappingNode) -> dict:
+    _check_keys(loader, node)
     return loader.construct_mapping(node)
 
 
@@ -54,7 +289,9 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping
 
 
 def parse_yaml(text: str, source: str) -> Any:
-    """Parse YAML text safely; a syntax error or a forbidden tag is a one-line LamicError."""
+    """Parse YAML text safely; a syntax error, a forbidden tag or a bound exceeded is a one-line LamicError."""
+    if len(text) > MAX_CONFIG_BYTES:
+        raise LamicError(f"{source}: {len(text):,} characters of YAML; at most {MAX_CONFIG_BYTES:,} allowed")
     # A config's companion runs (runner.companions) load the same file again, once per seed; the
     # pure-Python parse is ~10 ms of `lamic status` each time. A copy, as callers edit the result.
     return copy.deepcopy(_parse_yaml(text, source))
@@ -68,7 +305,11 @@ def _parse_yaml(text: str, source: str) -> Any:
         mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
         where = f" line {mark.line + 1} column {mark.column + 1}" if mark else ""
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise LamicError(f"{source}:{where}: not valid YAML: {' '.join(str(problem).split())}") from None
+        raise LamicError(f"{source}:{where}: not valid YAML: {clip(' '.join(str(problem).split()), 2 * MAX_ECHO)}") from None
+    except (ValueError, OverflowError) as err:  # a scalar its constructor cannot make: 2001-13-45, a 5000-digit int
+        raise LamicError(f"{source}: not valid YAML: {clip(' '.join(str(err).split()), 2 * MAX_ECHO)}") from None
+    except RecursionError:  # not reached within MAX_DEPTH; kept so that no input can give a traceback
+        raise LamicError(f"{source}: not valid YAML: nested too deeply") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -83,7 +324,35 @@ class Section(BaseModel):
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
-Point = Annotated[list[float], Field(min_length=2, max_length=3)]
+
+
+def _magnitude(value: float) -> float:
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise ValueError(f"{value:.3g} is beyond +-{MAX_MAGNITUDE:g}, the largest length (m), angle (rad) or time (s) allowed")
+    return value
+
+
+def _duration(value: float) -> float:
+    if not value >= MIN_DURATION:
+        raise ValueError(f"a movement lasts at least {MIN_DURATION:g} s, got {value:.3g} s")
+    return value
+
+
+def _name(value: str, limit: int = MAX_NAME) -> str:
+    if len(value) > limit:
+        raise ValueError(f"{len(value):,} characters; at most {limit:,} allowed")
+    return value
+
+
+# Lengths (m), angles (rad) and times (s): finite (Section) and within +-MAX_MAGNITUDE.
+Coordinate = Annotated[float, AfterValidator(_magnitude)]
+Length = Annotated[float, Field(gt=0), AfterValidator(_magnitude)]  # also a time step, s
+Margin = Annotated[float, Field(ge=0), AfterValidator(_magnitude)]
+Duration = Annotated[float, Field(gt=0), AfterValidator(_magnitude), AfterValidator(_duration)]
+Name = Annotated[str, AfterValidator(_name)]
+PathText = Annotated[str, AfterValidator(functools.partial(_name, limit=MAX_PATH))]
+Seed = Annotated[int, Field(ge=0, le=MAX_SEED)]
+Point = Annotated[list[Coordinate], Field(min_length=2, max_length=3)]
 
 
 _RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
@@ -99,7 +368,7 @@ class RunSection(Section):
     """Names the experiment: its artifacts go to runs/<name>/ and its reports to reports/<name>/."""
 
     name: Annotated[str, AfterValidator(_run_name)]
-    seed: Annotated[int, Field(ge=0)] = 0
+    seed: Seed = 0
 
 
 class PointRobot(Section):
@@ -111,8 +380,8 @@ class PointRobot(Section):
 
     kind: Literal["point"]
     dim: Literal[2, 3] = 2
-    lower: list[float] | None = None
-    upper: list[float] | None = None
+    lower: list[Coordinate] | None = None
+    upper: list[Coordinate] | None = None
 
     @model_validator(mode="after")
     def _limits(self):
@@ -131,7 +400,7 @@ class Obstacle(Section):
     """A point obstacle in the world frame (m) and the distance to keep from it (m)."""
 
     position: Point
-    safety_radius: Positive = 0.05
+    safety_radius: Length = 0.05
 
 
 class ToyDemos(Section):
@@ -147,16 +416,22 @@ class ToyDemos(Section):
     kind: Literal["toy"]
     start: Point = [0.0, 0.0]
     goal: Point = [1.0, 0.0]
-    bump: float = 0.05
-    duration: Positive = 0.2
-    dt: Positive = 1e-3
+    bump: Coordinate = 0.05
+    duration: Duration = 0.2
+    dt: Length = 1e-3
 
     @model_validator(mode="after")
     def _grid(self):
         if len(self.start) != len(self.goal):
             raise ValueError("start and goal need the same number of coordinates")
+        gap = math.dist(self.start, self.goal)
+        if not gap >= MIN_PATH:
+            raise ValueError(
+                f"goal lies {gap:.3g} m from start; at least {MIN_PATH:g} m needed: a path of no length has no shape to compare"
+            )
         if self.duration / self.dt < 2.0:
             raise ValueError(f"duration / dt must give at least 2 time steps, got {self.duration / self.dt:.3g}")
+        check_size("duration / dt + 1", self.duration / self.dt + 1, MAX_SAMPLES, "samples", "raise demos.dt or shorten demos.duration")
         return self
 
     @property
@@ -169,8 +444,8 @@ class ToyScan(Section):
     x ``durations`` (s), each the toy path of ToyDemos with everything else as configured. Both
     lists strictly increasing."""
 
-    bumps: Annotated[list[NonNegative], Field(min_length=1, max_length=100)] = [round(0.01 * i, 2) for i in range(12)]
-    durations: Annotated[list[Positive], Field(min_length=1, max_length=100)] = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
+    bumps: Annotated[list[Margin], Field(min_length=1, max_length=100)] = [round(0.01 * i, 2) for i in range(12)]
+    durations: Annotated[list[Duration], Field(min_length=1, max_length=100)] = [0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0]
 
     @model_validator(mode="after")
     def _increasing(self):
@@ -185,7 +460,7 @@ class KhatibField(Section):
     """Khatib's potential (32): gain eta (m^4) and threshold distance rho0 (m)."""
 
     eta: NonNegative
-    rho0: Positive
+    rho0: Length
 
 
 class FajenField(Section):
@@ -224,7 +499,7 @@ class DmpSection(Section):
     kp: Positive = 400.0
     kv: Positive | None = None
     ridge: NonNegative = 1e-8
-    dt: Positive = 1e-3
+    dt: Length = 1e-3
     damping: Positive = 1e-3
 
     @property
@@ -236,7 +511,7 @@ class DmpSection(Section):
 class TrainCdmp(DmpSection):
     """The toy's DMP, fitted to the demonstration and reproduced without and with each field."""
 
-    divergence_margin: Positive = 1.0
+    divergence_margin: Length = 1.0
     fields: Fields
 
 
@@ -250,9 +525,9 @@ class ArmTrainCdmp(DmpSection):
 
     n_basis: Annotated[int, Field(ge=2, le=500)] = 40
     kp: Positive = 1600.0
-    dt: Positive = 0.04
+    dt: Length = 0.04
     damping: Positive = 1e-2
-    limit_margin: Positive = 0.01
+    limit_margin: Length = 0.01
     pinv_damping: Positive = 1e-3
     fields: Fields
 
@@ -284,18 +559,18 @@ class LearnHyper(Section):
 
     runs: Annotated[int, Field(ge=1, le=100)] = 5
     initial: Annotated[int, Field(ge=1, le=10_000)] = 20
-    trials: Annotated[int, Field(ge=1, le=100_000)] = 800
+    trials: Annotated[int, Field(ge=1, le=10_000)] = 800
     ridge: Positive = 0.5
-    bandwidth: Positive = 0.02
-    region: Annotated[list[NonNegative], Field(min_length=3, max_length=3)] = [0.05, 0.05, 0.05]
+    bandwidth: Length = 0.02
+    region: Annotated[list[Margin], Field(min_length=3, max_length=3)] = [0.05, 0.05, 0.05]
     gamma_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [300.0, 30000.0]
     beta_range: Annotated[list[Positive], Field(min_length=2, max_length=2)] = [0.5, 10.0]
     exploration: Positive = 0.3
     penalty: NonNegative = 20.0
-    margin: NonNegative = 0.01
+    margin: Margin = 0.01
     landscape: Annotated[int, Field(ge=5, le=400)] = 40
     heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
-    probe_every: Annotated[int, Field(ge=1)] = 20
+    probe_every: Annotated[int, Field(ge=1, le=10_000)] = 20
 
     @model_validator(mode="after")
     def _ranges(self):
@@ -303,6 +578,9 @@ class LearnHyper(Section):
             lo, hi = getattr(self, key)
             if not lo < hi:
                 raise ValueError(f"learn_hyper.{key} needs low < high, got [{lo:g}, {hi:g}]")
+        samples = self.initial + self.trials
+        check_bytes(f"learn_hyper: the CrKR factors of {self.runs} runs x (initial + trials = {samples:,} samples)^2 / 2",
+                    CRKR_BYTES * self.runs * samples * (samples + 1) / 2, "lower learn_hyper.runs, initial or trials")
         return self
 
 
@@ -322,7 +600,7 @@ class ToyReport(ReportSection):
     """``setups``: other toy configs (paths relative to this config's folder) whose Table 1 this
     report shows beside its own. Each is a companion run that `lamic run` brings up to date first."""
 
-    setups: Annotated[list[str], Field(max_length=20)] = []
+    setups: Annotated[list[PathText], Field(max_length=20)] = []
 
 
 class ArmReport(ReportSection):
@@ -330,7 +608,7 @@ class ArmReport(ReportSection):
     companion run of the same config, runs/<name>-seed<k>/, which `lamic run` brings up to date
     before this run's report."""
 
-    seeds: Annotated[list[Annotated[int, Field(ge=0)]], Field(max_length=100)] = []
+    seeds: Annotated[list[Seed], Field(max_length=100)] = []
 
     @model_validator(mode="after")
     def _unique(self):
@@ -389,6 +667,17 @@ class ToyConfig(Experiment):
             )
         return self
 
+    @model_validator(mode="after")
+    def _sizes(self):
+        demos, longest = self.demos, self.scan.durations[-1]  # strictly increasing
+        steps_bound(demos.duration, self.train_cdmp.dt)
+        hint = "raise demos.dt or shorten scan.durations"
+        check_size(f"scan.durations: {longest:g} s / demos.dt + 1", longest / demos.dt + 1, MAX_SAMPLES, "samples", hint)
+        check_size(f"scan.bumps: {len(self.scan.bumps)} bumps x ({longest:g} s / demos.dt + 1)",
+                   len(self.scan.bumps) * (longest / demos.dt + 1), MAX_TOTAL_SAMPLES, "samples", f"{hint}, or give fewer scan.bumps")
+        steps_bound(longest, self.train_cdmp.dt, "train_cdmp.dt (scan.durations)")
+        return self
+
 
 ICUB_RIGHT_ARM = [
     "r_shoulder_pitch",
@@ -409,13 +698,13 @@ class UrdfRobot(Section):
     """
 
     kind: Literal["urdf"]
-    model: str | None = "iCubGazeboV2_5"
-    urdf: str | None = None
-    joints: Annotated[list[str], Field(min_length=1)] = ICUB_RIGHT_ARM
-    frame: str = "r_hand"
-    base_xyz: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
-    base_rpy: Annotated[list[float], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
-    locked: dict[str, float] = {}
+    model: Name | None = "iCubGazeboV2_5"
+    urdf: PathText | None = None
+    joints: Annotated[list[Name], Field(min_length=1)] = ICUB_RIGHT_ARM
+    frame: Name = "r_hand"
+    base_xyz: Annotated[list[Coordinate], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    base_rpy: Annotated[list[Coordinate], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+    locked: dict[Name, Coordinate] = {}
 
     @model_validator(mode="after")
     def _source(self):
@@ -429,7 +718,7 @@ class UrdfRobot(Section):
         return self
 
 
-JointVector = Annotated[list[float], Field(min_length=1)]
+JointVector = Annotated[list[Coordinate], Field(min_length=1)]
 
 
 class SyntheticDemos(Section):
@@ -443,8 +732,8 @@ class SyntheticDemos(Section):
 
     kind: Literal["synthetic"]
     count: Annotated[int, Field(ge=1, le=1000)] = 5
-    duration: Positive = 8.0
-    dt: Positive = 0.02
+    duration: Duration = 8.0
+    dt: Length = 0.02
     start: JointVector
     via: JointVector
     end: JointVector
@@ -454,7 +743,7 @@ class SyntheticDemos(Section):
     warp: Annotated[float, Field(ge=0, lt=0.3)] = 0.08
     noise: NonNegative = 1e-3
     velocity_noise: NonNegative = 5e-3
-    margin: NonNegative = 0.02
+    margin: Margin = 0.02
 
     @model_validator(mode="after")
     def _postures(self):
@@ -462,7 +751,20 @@ class SyntheticDemos(Section):
             raise ValueError("start, via and end need one value per joint each")
         if self.duration / self.dt < 2.0:
             raise ValueError(f"duration / dt must give at least 2 time steps, got {self.duration / self.dt:.3g}")
+        hint = "raise demos.dt, or lower demos.duration or demos.duration_spread"
+        check_size("duration (1 + 2 duration_spread) / dt + 1", self.longest_samples, MAX_SAMPLES, "samples per demonstration", hint)
+        check_size(f"count x (duration (1 + 2 duration_spread) / dt + 1) = {self.count} x {_count(self.longest_samples)}",
+                   self.count * self.longest_samples, MAX_TOTAL_SAMPLES, "samples", f"{hint}, or lower demos.count")
         return self
+
+    @property
+    def longest(self) -> float:
+        """The longest a demonstration may last, s: durations are clipped to +-2 spreads."""
+        return self.duration * (1.0 + 2.0 * self.duration_spread)
+
+    @property
+    def longest_samples(self) -> float:
+        return self.longest / self.dt + 1.0
 
 
 class FileDemos(Section):
@@ -473,9 +775,9 @@ class FileDemos(Section):
     """
 
     kind: Literal["file"]
-    path: str
-    dt: Positive = 0.02
-    margin: NonNegative = 0.0
+    path: PathText
+    dt: Length = 0.02
+    margin: Margin = 0.0
 
 
 class Fit(Section):
@@ -536,7 +838,7 @@ class Control(Section):
     verdict statistics are recomputed at, for both readings.
     """
 
-    horizon: Annotated[int, Field(ge=1, le=200)] = 10
+    horizon: Annotated[int, Field(ge=1, le=80)] = 10
     precision: Literal["full", "position"] = "full"
     full: FullReading = FullReading()
     position: PositionReading = PositionReading()
@@ -544,7 +846,7 @@ class Control(Section):
     track: Literal["learned", "configured"] = "learned"
     pushes: Annotated[int, Field(ge=3, le=1000)] = 25
     push_speed: Positive = 0.2
-    push_window: Positive = 0.6
+    push_window: Length = 0.6
     sensitivity: Annotated[list[Positive], Field(min_length=2, max_length=50)] = [
         1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1000.0
     ]
@@ -576,8 +878,29 @@ class ArmConfig(Experiment):
         if len(self.obstacle.position) != 3:
             raise ValueError("obstacle.position needs 3 coordinates for an arm")
         n = len(self.robot.joints)
-        if isinstance(self.demos, SyntheticDemos) and len(self.demos.start) != n:
-            raise ValueError(f"demos.start, via and end need {n} values, one per robot.joints")
+        if isinstance(self.demos, SyntheticDemos):
+            demos = self.demos
+            if len(demos.start) != n:
+                raise ValueError(f"demos.start, via and end need {n} values, one per robot.joints")
+            travel = max(max(abs(v - s), abs(e - s)) for s, v, e in zip(demos.start, demos.via, demos.end))
+            if not travel >= MIN_PATH:
+                raise ValueError(
+                    f"demos.start, via and end are one posture (within {MIN_PATH:g} rad): the demonstrations would not move"
+                )
+        return self
+
+    @model_validator(mode="after")
+    def _sizes(self):
+        # Recorded demonstrations (demos.kind: file) tell their durations and samples only when
+        # read: stages check those sizes with refuse_size and the same bounds.
+        if not isinstance(self.demos, SyntheticDemos):
+            return self
+        demos, n = self.demos, len(self.robot.joints)
+        steps = demos.longest / self.train_cdmp.dt
+        steps_bound(demos.longest, self.train_cdmp.dt)
+        gmm_bound(demos.count * demos.longest_samples, self.fit.components, 1 + 2 * max(n, 3))
+        rollout_bound(steps + 1, n)
+        lqt_bound(steps + 1, self.control.horizon, n)
         return self
 
 
@@ -595,26 +918,75 @@ def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
         key, sep, text = item.partition("=")
         path = key.strip().split(".")
         if not sep or not all(path):
-            raise LamicError(f"--set {item!r}: expected section.key=value")
+            raise LamicError(f"--set {echo(item)}: expected section.key=value")
+        if len(path) > MAX_DEPTH:
+            raise LamicError(f"--set {clip(key)}: a key of {len(path)} parts; at most {MAX_DEPTH} allowed")
         node = raw
         for i, part in enumerate(path[:-1]):
             child = node.setdefault(part, {})
             if not isinstance(child, dict):
-                raise LamicError(f"--set {item!r}: {'.'.join(path[: i + 1])} is not a section")
+                raise LamicError(f"--set {echo(item)}: {clip('.'.join(path[: i + 1]))} is not a section")
             node = child
-        node[path[-1]] = parse_yaml(text, f"--set {key}")
+        node[path[-1]] = parse_yaml(text, f"--set {clip(key)}")
     return raw
 
 
 def _describe(err: ValidationError, source: str) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"])
-    message = first["msg"].removeprefix("Value error, ")
+    """The first of pydantic's errors as one line, every key and value in it cut to MAX_ECHO."""
+    errors = err.errors()
+    first = errors[0]
+    loc = clip(".".join(_key(p) for p in first["loc"]))
+    message = clip(first["msg"].removeprefix("Value error, "), 2 * MAX_ECHO)
     value = first.get("input")
-    got = "" if first["type"] == "missing" or isinstance(value, dict) else f" (got {value!r})"
-    more = len(err.errors()) - 1
+    got = "" if first["type"] == "missing" or isinstance(value, dict) else f" (got {echo(value)})"
+    more = len(errors) - 1
     tail = f"; and {more} more problem{'s' * (more > 1)}" if more else ""
     return f"{source}: {loc + ': ' if loc else ''}{message}{got}{tail}"
+
+
+def read_config(path: Path) -> str:
+    """The text of a config file: a regular file of at most MAX_CONFIG_BYTES of UTF-8.
+
+    It is opened without blocking and checked before a byte is read, so that a FIFO, a device or
+    a directory is refused at once instead of hanging or reading without end.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise LamicError(f"{path}: config file not found") from None
+    except IsADirectoryError:
+        raise LamicError(f"{path}: cannot read config: it is a directory") from None
+    except OSError as err:
+        raise LamicError(f"{path}: cannot read config: {err.strerror or type(err).__name__}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise LamicError(f"{path}: cannot read config: it is a directory")
+        if not stat.S_ISREG(info.st_mode):
+            raise LamicError(f"{path}: cannot read config: not a regular file (a FIFO, socket or device)")
+        if info.st_size > MAX_CONFIG_BYTES:
+            raise LamicError(f"{path}: cannot read config: {info.st_size:,} bytes; at most {MAX_CONFIG_BYTES:,} allowed")
+        chunks, size = [], 0
+        while size <= MAX_CONFIG_BYTES:  # a file that grew since fstat stops one byte past the bound
+            chunk = os.read(fd, MAX_CONFIG_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as err:
+        raise LamicError(f"{path}: cannot read config: {err.strerror or type(err).__name__}") from None
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    if len(data) > MAX_CONFIG_BYTES:
+        raise LamicError(f"{path}: cannot read config: more than {MAX_CONFIG_BYTES:,} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise LamicError(
+            f"{path}: cannot read config: not UTF-8 text (byte {data[err.start]:#04x} on line {line}); save it as UTF-8"
+        ) from None
 
 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
@@ -626,13 +998,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
         One line naming the file, the key path and what would be valid.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise LamicError(f"{path}: config file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise LamicError(f"{path}: cannot read config: {err}") from None
-    raw = parse_yaml(text, str(path))
+    raw = parse_yaml(read_config(path), str(path))
     if raw is None:
         raise LamicError(f"{path}: the config is empty; it needs at least run, robot, obstacle, demos and train_cdmp")
     if not isinstance(raw, dict):
@@ -640,7 +1006,7 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
     raw = apply_overrides(raw, overrides or [], str(path))
     kind = raw.get("robot", {}).get("kind") if isinstance(raw.get("robot"), dict) else None
     if kind not in MODELS:
-        raise LamicError(f"{path}: robot.kind: expected one of {', '.join(map(repr, MODELS))} (got {kind!r})")
+        raise LamicError(f"{path}: robot.kind: expected one of {', '.join(map(repr, MODELS))} (got {echo(kind)})")
     _resolve_paths(raw, path.parent)
     try:
         config = MODELS[kind].model_validate(raw)
