@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.artifacts import Artifact, Data
-from pipeline.config import Config
+from pipeline.config import Config, gmm_bound, refuse_size
 from pipeline.core.gmm import fit_gmm
 from pipeline.errors import LamicError
 from pipeline.stages.base import StageResult
@@ -36,6 +36,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     notes = []
     for space in ("cartesian", "joint"):
         x = samples(inputs["demos"], space)
+        refuse_size(config.source, gmm_bound, x.shape[0], spec.components, x.shape[1])  # recorded demos' size
         try:
             gmm = fit_gmm(
                 x, spec.components, rng=rng, max_iter=spec.max_iter, tol=spec.tol, reg_covar=spec.reg_covar, init=spec.init

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.artifacts import Artifact, Data
-from pipeline.config import Config
+from pipeline.config import Config, lqt_bound, refuse_size, rollout_bound, steps_bound
 from pipeline.core import dmp as dmp_core
 from pipeline.core import fields
 from pipeline.core.cdmp import avoidance_rollouts
@@ -50,6 +50,11 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     model = dmp_core.fit(
         t, bounds.to_free(inner), n_basis=spec.n_basis, alpha=spec.alpha, kp=spec.kp, kv=spec.damping_gain, ridge=spec.ridge
     )
+    # recorded demonstrations fix the movement's length only now: bound what later stages allocate
+    joints = len(config.robot.joints)
+    refuse_size(config.source, steps_bound, model.tau, spec.dt)
+    refuse_size(config.source, rollout_bound, model.tau / spec.dt + 1, joints)
+    refuse_size(config.source, lqt_bound, model.tau / spec.dt + 1, config.control.horizon, joints)
     n_steps = max(1, int(round(model.tau / spec.dt)))
     obstacle = np.asarray(config.obstacle.position, dtype=float)
     start = robot.fk(inner[0])
