@@ -15,7 +15,10 @@ vectors3 = st.lists(st.floats(-2, 2), min_size=3, max_size=3).map(np.array)
 @settings(max_examples=100, deadline=None)
 @given(x=vectors3, v=vectors3, o=vectors3)
 def test_fajen_with_cutoff_is_zero_when_the_obstacle_is_behind_the_motion(x, v, o):
-    assume(np.dot(o - x, v) <= 0)
+    # Behind by more than rounding: at phi = pi/2 the cut-off switches the field off, and the sign
+    # of a . v there depends on the order of summation (np.dot against the field's own sum).
+    a = o - x
+    assume(np.dot(a, v) < -1e-12 * np.linalg.norm(a) * np.linalg.norm(v))
     assert np.all(fajen(x, v, o, gamma=1e6, beta=1.0, cutoff=True) == 0.0)
 
 
