@@ -1,7 +1,9 @@
 """The lamic command line: parse, load the config, call the runner. No numerics, no HDF5 here.
 
-Every user-fixable problem arrives as a LamicError and leaves as one line on stderr with exit
-status 2; an interrupted command says so and exits 130.
+Every user-fixable problem arrives as a LamicError (or as an exception of reading the input, such
+as an OSError naming a file: INPUT_ERRORS) and leaves as one line on stderr with exit status 2,
+with the numerical warnings that preceded it appended to that line rather than printed before it;
+an interrupted command says so and exits 130. See _guarded.
 
 Importing this module loads typer and the stage table only: the runner, the config models
 (pydantic), numpy and h5py are imported by the commands that use them, so that `lamic --help` and
@@ -15,6 +17,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -49,19 +52,139 @@ ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the ou
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
 
 
+MAX_ERROR = 10_000  # characters of an error line (before the warnings appended to it): a backstop against a
+# message quoting a huge input; a list of valid choices (the frames of a URDF) stays whole
+# Exceptions other than LamicError that come of the input, not of a bug: a file that cannot be read
+# or written, text that is not UTF-8, input nested too deeply to walk, more memory than there is,
+# a number beyond the float range. Each leaves as one line too. Any other exception is a bug and
+# keeps its traceback.
+INPUT_ERRORS = (OSError, UnicodeError, RecursionError, MemoryError, OverflowError, FloatingPointError)
+
+
+class _Warnings:
+    """The warnings a command's code shows, held back until it is known whether it is refused.
+
+    The filters are the caller's, untouched: what Python would have printed is held here (numpy's
+    floating-point errors are RuntimeWarnings under its default np.errstate, shown once per line of
+    code), what the filters ignore stays ignored, and what they turn into an exception (``-W
+    error``, the tests' ``error::RuntimeWarning``) still raises where it arises."""
+
+    def __init__(self):
+        self.held: list[warnings.WarningMessage] = []
+        self.pid = os.getpid()
+        self.outer = warnings.showwarning
+
+    def show(self, message, category, filename, lineno, file=None, line=None):
+        if os.getpid() != self.pid:  # a forked copy (report figures, the HDF5 sandbox) never replays: show it now
+            self.outer(message, category, filename, lineno, file, line)
+        elif len(self.held) < 100:
+            self.held.append(warnings.WarningMessage(message, category, filename, lineno, file, line))
+
+    def replay(self) -> None:
+        """Show the held warnings as they would have been shown, through the caller's hook."""
+        show = getattr(warnings, "_showwarnmsg", None)
+        for msg in self.held:
+            if show is not None:
+                show(msg)
+            else:
+                warnings.showwarning(msg.message, msg.category, msg.filename, msg.lineno, msg.file, msg.line)
+
+    def suffix(self) -> str:
+        """The warnings that matter to a refusal (numerical ones and user warnings), distinct, at
+        most two, shortened: ' (numpy: overflow encountered in exp; +1 more)', or ''."""
+        texts = list(dict.fromkeys(
+            " ".join(str(m.message).split())[:80] for m in self.held
+            if issubclass(m.category, (RuntimeWarning, UserWarning)) and not issubclass(m.category, (DeprecationWarning, FutureWarning))
+        ))
+        if not texts:
+            return ""
+        label = "numpy" if all(" encountered in " in t for t in texts[:2]) else "warnings"
+        more = f"; +{len(texts) - 2} more" if len(texts) > 2 else ""
+        return f" ({label}: {'; '.join(texts[:2])}{more})"
+
+
+def _one_line(text: str, limit: int = MAX_ERROR) -> str:
+    """A message as one printable line of at most ``limit`` characters: a line break or other
+    unprintable character in it (a key or a value quoted from an input) is escaped."""
+    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _inputs(kwargs: dict) -> str:
+    """The files a command was given (its Path options and arguments), for a message."""
+    paths = [str(v) for value in kwargs.values() for v in (value if isinstance(value, list) else [value]) if isinstance(v, Path)]
+    return ", ".join(paths) or "the command's input"
+
+
+def _input_error(err: BaseException, command: str, kwargs: dict) -> str:
+    """One line for an INPUT_ERRORS exception: what was being read (or written), and what failed."""
+    if isinstance(err, OSError):
+        names = [str(n) for n in (err.filename, err.filename2) if n is not None]
+        what = err.strerror or str(err) or type(err).__name__
+        return f"{' -> '.join(names)}: {what}" if names else f"{command}: {_inputs(kwargs)}: {type(err).__name__}: {what}"
+    where = ""
+    tb = err.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    if tb is not None:
+        where = f" at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno}"
+    if isinstance(err, UnicodeDecodeError):
+        return f"{command}: {_inputs(kwargs)}: not UTF-8 text (byte {err.start}: {err.reason}){where}"
+    if isinstance(err, UnicodeError):
+        return f"{command}: {_inputs(kwargs)}: {type(err).__name__}: {err}{where}"
+    if isinstance(err, RecursionError):
+        return f"{command}: {_inputs(kwargs)}: an input is nested too deeply to read{where}"
+    if isinstance(err, MemoryError):
+        return f"{command}: {_inputs(kwargs)}: out of memory: an input asks for more than this machine has{where}"
+    return (f"{command}: the computation left the floating-point range ({type(err).__name__}: {err}){where}; "
+            f"a value in {_inputs(kwargs)} is too large or too small")
+
+
 def _guarded(fn):
-    """Turn LamicError into one stderr line + exit 2, and Ctrl-C into one line + exit 130."""
+    """Run a command so that a refusal is one stderr line with exit status 2, never a traceback.
+
+    * LamicError: ``lamic: error: <message>``, exit 2.
+    * INPUT_ERRORS (an OSError naming a file, text not UTF-8, RecursionError, MemoryError,
+      OverflowError, FloatingPointError): one line naming the file, or the command's input files,
+      and what failed, exit 2. Any other exception is a bug and keeps its traceback.
+    * Ctrl-C: one line, exit 130.
+
+    Warnings the command's code shows (numpy's RuntimeWarnings for an overflow or an invalid value)
+    are held back meanwhile (_Warnings). A refused command prints only its error line, with the
+    numerical warnings behind it appended in brackets: ``lamic: error: ... (numpy: overflow
+    encountered in exp)``. A command that completes (exit 0, or compare's exit 1) shows them
+    afterwards, as Python would have shown them. The line itself is made one printable line of at
+    most MAX_ERROR characters (_one_line). LAMIC_TRACEBACK=1 lets an INPUT_ERRORS exception show
+    its traceback instead, for debugging.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except LamicError as err:
-            typer.echo(f"lamic: error: {err}", err=True)
-            raise typer.Exit(2) from None
-        except KeyboardInterrupt:
-            typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
-            raise typer.Exit(130) from None
+        with warnings.catch_warnings():
+            held = _Warnings()
+            warnings.showwarning = held.show
+            try:
+                result = fn(*args, **kwargs)
+            except LamicError as err:
+                typer.echo(f"lamic: error: {_one_line(str(err))}{held.suffix()}", err=True)
+                raise typer.Exit(2) from None
+            except KeyboardInterrupt:
+                typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
+                raise typer.Exit(130) from None
+            except typer.Exit as stop:
+                if stop.exit_code not in (0, 1):  # refused, its line printed: the warnings go
+                    raise
+                result = stop
+            except INPUT_ERRORS as err:
+                if os.environ.get("LAMIC_TRACEBACK"):
+                    raise
+                line = _input_error(err, fn.__name__.removesuffix("_command").replace("_", "-"), kwargs)
+                typer.echo(f"lamic: error: {_one_line(line)}{held.suffix()}", err=True)
+                raise typer.Exit(2) from None
+        held.replay()
+        if isinstance(result, typer.Exit):
+            raise result
+        return result
 
     return wrapper
 
@@ -120,30 +243,52 @@ def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: boo
 
 
 def _stage_command(name: str):
-    @_guarded
     def command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
         _run_named_stage(name, config, set_, force, quiet)
 
+    command.__name__ = command.__qualname__ = f"{name.replace('-', '_')}_command"  # names the command in a refusal
     command.__doc__ = _stage_help(name)
-    return command
+    return _guarded(command)
 
 
-@app.command("demos", help=_stage_help("demos"))
+FROM_HELP = (
+    "Import recorded demonstrations (CSV or demos.h5) instead of the config's source: the demos "
+    "section becomes {kind: file, path: FILE}. --from applies first, then each --set in order, so "
+    "--set demos.dt=... and --set demos.margin=... set the import's grid step and joint-limit margin; "
+    "a --set of demos, demos.kind or demos.path would undo --from and is refused."
+)
+
+
+def _from_overrides(from_: Path, sets: list[str]) -> list[str]:
+    """The overrides of `lamic demos --from FILE --set ...`: the demos section {kind: file, path:
+    FILE} first, then the --set overrides in their order, each applied on top of it. A --set that
+    replaces what --from sets (demos, demos.kind, demos.path) is a conflict, refused."""
+    for item in sets:
+        key = [part.strip() for part in item.partition("=")[0].split(".")]
+        if key[0] == "demos" and (len(key) == 1 or key[1] in ("kind", "path")):
+            raise LamicError(
+                f"--set {item!r} conflicts with --from {from_}: --from sets demos.kind=file and demos.path; "
+                f"give one or the other (other demos keys, e.g. demos.dt or demos.margin, may be set with --from)"
+            )
+    # The same as a demos section {kind: file, path: FILE}; the artifact records it as config.
+    return ["demos=" + json.dumps({"kind": "file", "path": str(from_.resolve())}), *sets]
+
+
+@app.command(
+    "demos",
+    help=_stage_help("demos") + " --from FILE imports recorded demonstrations: it applies first, then each --set in order (see --from).",
+)
 @_guarded
 def demos_command(
     config: ConfigOption,
     set_: SetOption = None,
     force: ForceOption = False,
     quiet: QuietOption = False,
-    from_: Annotated[
-        Path | None,
-        typer.Option("--from", help="Import recorded demonstrations (CSV or demos.h5) instead of the config's source."),
-    ] = None,
+    from_: Annotated[Path | None, typer.Option("--from", help=FROM_HELP)] = None,
 ):
     sets = list(set_ or [])
     if from_ is not None:
-        # The same as a demos section {kind: file, path: FILE}; the artifact records it as config.
-        sets.append("demos=" + json.dumps({"kind": "file", "path": str(from_.resolve())}))
+        sets = _from_overrides(from_, sets)
     _run_named_stage("demos", config, sets, force, quiet)
 
 
