@@ -1,9 +1,12 @@
 """Stage order, freshness and locking of a run folder.
 
 A stage's output is *fresh* when it exists, is complete, still holds the content it was written
-with, was computed from the config sections the stage reads as they are now (and from the same
-seed, for a stochastic stage) and from input artifacts whose content is what it recorded, every
-report file it wrote is unchanged, and every upstream stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
+with, belongs to this run (a run folder copied or renamed holds another run's results), was
+computed from the config sections the stage reads as they are now (and from the same seed, for a
+stochastic stage), from input artifacts whose content is what it recorded and from input files
+(robot.urdf, demos.path, and the URDF robot.model resolves to in the icub-models wheel) whose
+bytes are those it recorded, every report file it wrote (recorded relative to reports/<run>/) is
+unchanged, and every upstream stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
 order in the YAML changes nothing either because the validated sections are compared.
 
 numpy (and through pipeline.artifacts, h5py) is imported where it is used: `lamic status` loads
@@ -78,6 +81,36 @@ def external_files(stage: Stage, config: Config) -> dict[str, Path]:
     return files
 
 
+def input_files(stage: Stage, config: Config) -> dict[str, Path]:
+    """Every file outside runs/ a stage reads, by key, each a hashed input of its artifact: the
+    paths its config sections name (``external_files``) and, for a stage that reads the robot,
+    the URDF that ``robot.model`` resolves to in the installed icub-models wheel (key
+    "robot.model"), so that another wheel version, with other limits, makes the stage stale.
+    """
+    files = external_files(stage, config)
+    if "robot" in stage.sections:
+        model = model_file(config)
+        if model is not None:
+            files["robot.model"] = model
+    return files
+
+
+def model_file(config: Config) -> Path | None:
+    """The URDF that a config's ``robot.model`` resolves to in the installed icub-models wheel
+    (what pipeline.robots.make_robot loads), or None for a robot that names no model."""
+    robot = config.robot
+    name = getattr(robot, "model", None)
+    if getattr(robot, "kind", None) != "urdf" or getattr(robot, "urdf", None) is not None or not name:
+        return None
+    import icub_models  # light: no numerics, unlike pipeline.robots, which `lamic status` never loads
+
+    if name not in icub_models.get_robot_names():
+        from pipeline.robots import icub_model_file
+
+        icub_model_file(name, config.source or "config")  # raises the one-line error naming the valid models
+    return Path(icub_models.get_model_file(name))
+
+
 def companions(config: Config) -> list[Config]:
     """The runs whose results this run's report shows beside its own, as loaded configs.
 
@@ -116,9 +149,11 @@ def _companion_statuses(stage: Stage, config: Config, paths: Paths) -> dict[str,
 
 
 def _file_hash(path: Path) -> str | None:
+    """sha256 of an input file, or None if it is missing or no readable regular file (a FIFO is
+    refused without blocking)."""
     try:
-        return artifacts.sha256_bytes(path.read_bytes())
-    except OSError:
+        return artifacts.file_digest(path, "")
+    except (OSError, StageOrderError):
         return None
 
 
@@ -135,13 +170,15 @@ def _diff(old, new, prefix: str = "") -> list[str]:
 def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str, Status]) -> Status:
     """Why a stage's output is or is not fresh (see the module docstring)."""
     path = paths.output(stage)
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         return Status(stage.name, "missing", f"{path} does not exist")
     try:
         art = Artifact(path, stage.name)
+        content = art.content_hash()
+    except artifacts.Damaged as err:  # not a file, not HDF5, damaged attributes or objects
+        return Status(stage.name, "incomplete", f"{path.name}: {err.message}")
     except StageOrderError as err:
         return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
-    content = art.content_hash()
     if content != art.attrs.get("content_sha256"):
         return Status(stage.name, "stale", f"{path.name} was modified after it was written")
 
@@ -151,6 +188,11 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     version = pipeline.__version__
     if art.attrs.get("lamic_version") != version:
         return stale(f"written by lamic {art.attrs.get('lamic_version')}, this is {version}")
+    # A run folder copied or moved under another name holds the other run's results.
+    if art.run is None:
+        return stale("artifact names no run (written before artifacts did); rerun it")
+    if art.run != paths.name:
+        return stale(f"artifact {path.name} belongs to run {art.run}, not {paths.name}: a run folder copied or renamed")
     changed = _diff(art.config, section_dump(config, stage.sections))
     if changed:
         return stale("config changed: " + ", ".join(changed))
@@ -166,7 +208,7 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         source = paths.output(stages[name])
         if recorded.get(source.name) != upstream[name].content:
             return stale(f"input {source.name} changed since this stage ran")
-    for path in external_files(stage, config).values():
+    for path in input_files(stage, config).values():
         if recorded.get(str(path)) != _file_hash(path):
             return stale(f"input file {path} changed or is missing")
     companion = _companion_statuses(stage, config, paths)
@@ -177,13 +219,28 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
             return stale(f"companion run {name}: {status.stage} changed since this stage ran")
     if any(key.startswith(COMPANION) and key.removeprefix(COMPANION) not in companion for key in recorded):
         return stale("its companion runs changed")
-    for rel, digest in art.files.items():
-        target = paths.root / rel
-        if not target.exists():
-            return stale(f"{rel} is missing")
-        if artifacts.sha256_bytes(target.read_bytes()) != digest:
-            return stale(f"{rel} was changed after it was written")
+    for rel, digest in art.files.items():  # named relative to the run's report folder
+        if Path(rel).is_absolute() or ".." in Path(rel).parts:
+            return stale(f"its list of report files names {rel!r}, outside {paths.reports}")
+        target = paths.reports / rel
+        shown = _shown(target, paths)
+        try:
+            got = artifacts.file_digest(target, stage.name)
+        except FileNotFoundError:
+            return stale(f"{shown} is missing")
+        except artifacts.Damaged as err:
+            return stale(f"{shown}: {err.message}")
+        if got != digest:
+            return stale(f"{shown} was changed after it was written")
     return Status(stage.name, "fresh", content=content)
+
+
+def _shown(path: Path, paths: Paths) -> Path:
+    """A path as the user knows it: relative to the working root, e.g. reports/toy/metrics.json."""
+    try:
+        return path.relative_to(paths.root)
+    except ValueError:
+        return path
 
 
 def statuses(config: Config, paths: Paths, until: str | None = None) -> dict[str, Status]:
@@ -202,18 +259,18 @@ def locked(paths: Paths):
     """Hold the run folder's lock, or refuse at once if another lamic process holds it.
 
     The lock is an flock on runs/<run>/.lock: the kernel drops it when its holder dies, so a lock
-    left by a killed process never blocks a later run. Holding it, any temp file in the run or
-    report folder is a leftover of an interrupted writer and is removed.
+    left by a killed process never blocks a later run. The lock file is opened without following a
+    symlink and without truncating it, and must be a regular file with no other name that holds
+    nothing but a pid: lamic writes its own pid there only once it holds the lock, and never
+    touches a file that is not its lock. Holding it, any temp file in the run or report folder is
+    a leftover of an interrupted writer and is removed.
     """
     try:
         paths.runs.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise LamicError(f"{paths.runs}: cannot create the run folder: {err.strerror or err}") from None
     lock_path = paths.runs / ".lock"
-    try:
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
-    except OSError as err:
-        raise LamicError(f"{lock_path}: cannot create the run lock: {err.strerror}") from None
+    fd = _open_lock(lock_path)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -222,15 +279,56 @@ def locked(paths: Paths):
             raise LamicError(
                 f"{paths.runs}: in use by lamic process {holder}; wait for it to finish"
             ) from None
+        except OSError as err:
+            raise LamicError(f"{lock_path}: cannot lock the run: {err.strerror or err}") from None
+        held = os.pread(fd, 64, 0).strip()
+        if held and not held.isdigit():
+            raise LamicError(f"{lock_path}: holds something other than a lamic pid, so it is not lamic's run lock; remove it")
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         for folder in (paths.runs, paths.reports):
             if folder.is_dir():
                 for stray in folder.glob(f"*{artifacts.TMP_MARK}*"):
-                    stray.unlink(missing_ok=True)
+                    if not stray.is_dir() or stray.is_symlink():
+                        try:
+                            stray.unlink(missing_ok=True)
+                        except OSError:
+                            pass
         yield
     finally:
         os.close(fd)
+
+
+def _open_lock(lock_path: Path) -> int:
+    """Open (or create) the run lock file: never through a symlink, never truncating, and only a
+    regular file with a single name (a hard link to another file would have lamic overwrite it)."""
+    import errno
+    import stat
+
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    except OSError as err:
+        try:
+            mode = os.lstat(lock_path).st_mode
+        except OSError:
+            mode = stat.S_IFREG
+        if err.errno == errno.ELOOP or stat.S_ISLNK(mode):
+            raise LamicError(f"{lock_path}: a symbolic link where lamic keeps the run lock; remove it") from None
+        if not stat.S_ISREG(mode):
+            raise LamicError(f"{lock_path}: {artifacts._kind(mode)} where lamic keeps the run lock; remove it") from None
+        raise LamicError(f"{lock_path}: cannot open the run lock: {err.strerror or err}") from None
+    info = os.fstat(fd)
+    problem = None
+    if not stat.S_ISREG(info.st_mode):
+        problem = f"{artifacts._kind(info.st_mode)} where lamic keeps the run lock"
+    elif info.st_nlink != 1:
+        problem = f"a file with {info.st_nlink} names (hard links) where lamic keeps the run lock"
+    elif info.st_size > 32:
+        problem = "a file of more than a pid where lamic keeps the run lock"
+    if problem:
+        os.close(fd)
+        raise LamicError(f"{lock_path}: {problem}; remove it")
+    return fd
 
 
 def _check_writable(paths: Paths) -> None:
@@ -265,7 +363,7 @@ def execute(
     stages = pipeline_for(config)
     inputs = {name: Artifact(paths.output(stages[name]), name) for name in stage.inputs}
     recorded = {inputs[n].path.name: upstream[n].content for n in stage.inputs}
-    for key, path in external_files(stage, config).items():
+    for key, path in input_files(stage, config).items():
         digest = _file_hash(path)
         if digest is None:
             state = "cannot be read" if path.exists() else "does not exist"
@@ -282,16 +380,14 @@ def execute(
         recorded[COMPANION + name] = status.content
     rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
     result: StageResult = stage.run(config, inputs, rng, paths.reports)
-    # The report files become visible together, and only once the artifact that lists them is
-    # published: written as temp files first, moved into place after it.
-    staged, files = [], {}
-    try:
-        for rel, data in result.files.items():
-            target = paths.reports / rel
-            tmp, files[str(target.relative_to(paths.root))] = artifacts.stage_file(target, data)
-            staged.append((tmp, target))
-        out = paths.output(stage)
-        artifacts.write_artifact(
+    # The stage's outputs become visible together, and only once its artifact is accepted: the
+    # artifact is built and checked first (a refused one writes nothing), then it and the report
+    # files it lists are written as temp files, and the commit moves them all into place. Any
+    # failure or interruption before the commit removes every temp file (artifacts.Publication).
+    out = paths.output(stage)
+    files = {rel: artifacts.sha256_bytes(data) for rel, data in result.files.items()}
+    with artifacts.Publication() as publication:
+        publication.artifact(
             out,
             stage=stage.name,
             config=section_dump(config, stage.sections),
@@ -299,14 +395,12 @@ def execute(
             seed=config.run.seed,
             datasets=result.datasets,
             attrs=result.attrs,
-            files=files,
+            files=files,  # relative to reports/<run>/: they belong to the run, not to its name
+            run=paths.name,
         )
-    except BaseException:
-        for tmp, _ in staged:
-            tmp.unlink(missing_ok=True)
-        raise
-    for tmp, target in staged:
-        artifacts.publish_file(tmp, target)
+        for rel, data in result.files.items():
+            publication.file(paths.reports / rel, data)
+        publication.commit()
     return out, result
 
 

@@ -229,7 +229,7 @@ def test_an_artifact_of_another_lamic_version_is_stale_but_keeps_its_content(wor
 def test_a_missing_or_changed_report_file_makes_its_stage_stale(work):
     metrics = work / "reports" / "toy" / "metrics.json"
     assert Artifact(run_file(work, "evaluate"), "evaluate").files == {
-        "reports/toy/metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()
+        "metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()  # relative to reports/<run>/
     }
     original = metrics.read_bytes()
     metrics.write_bytes(original + b" ")
@@ -294,7 +294,7 @@ def test_execute_records_its_sections_inputs_seed_and_report_files(work):
     assert art.inputs == {"demos.h5": current["demos"].content, "cdmp.h5": current["train-cdmp"].content}
     assert art.attrs["seed"] == 0
     metrics = work / "reports" / "toy" / "metrics.json"
-    assert art.files == {"reports/toy/metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()}
+    assert art.files == {"metrics.json": hashlib.sha256(metrics.read_bytes()).hexdigest()}
     assert metrics.read_bytes() == result.files["metrics.json"]
     # the same computation again: the same content, so its consumer stays fresh
     assert art.attrs["content_sha256"] == current["evaluate"].content
@@ -336,6 +336,13 @@ def _arm_with_file(tmp_path: Path, csv: str = "demos.csv"):
     return load_config(tmp_path / "configs" / "arm.yaml", [f"demos={{kind: file, path: {csv}}}", "run.name=arm", "report.seeds=[]"])
 
 
+def _model_input(cfg) -> dict[str, str]:
+    """What a stage that reads the robot records of robot.model: the URDF it resolves to in the
+    icub-models wheel, and that file's hash."""
+    model = runner.model_file(cfg)
+    return {str(model): hashlib.sha256(model.read_bytes()).hexdigest()}
+
+
 def test_a_config_path_is_an_input_of_the_stages_that_read_it(tmp_path):
     cfg = _arm_with_file(tmp_path)
     path = (tmp_path / "configs" / "demos.csv").resolve()
@@ -374,7 +381,7 @@ def test_execute_records_the_hash_of_a_config_file_it_reads(tmp_path, monkeypatc
     with runner.locked(paths):
         out, _ = runner.execute(stage, cfg, paths, "c.yaml")
     assert seen["inputs"] == {}  # a file is no artifact input of the stage
-    assert Artifact(out, "demos").inputs == {str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest()}
+    assert Artifact(out, "demos").inputs == {str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest(), **_model_input(cfg)}
     assert runner.stage_status(stage, cfg, paths, {}).fresh
     csv.write_text("t,q\n0,1\n")
     assert runner.stage_status(stage, cfg, paths, {}).reason == f"input file {csv.resolve()} changed or is missing"
@@ -388,7 +395,7 @@ def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
     paths = runner.Paths(tmp_path, "arm")
     write_artifact(
         paths.output(stage), stage="demos", config=section_dump(cfg, stage.sections),
-        inputs={str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest()}, seed=cfg.run.seed,
+        inputs={str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest(), **_model_input(cfg)}, seed=cfg.run.seed,
         datasets={"t": artifacts.Data([0.0, 1.0], "s")},
     )
     assert runner.stage_status(stage, cfg, paths, {}) == runner.Status("demos", "fresh", "", Artifact(paths.output(stage), "demos").attrs["content_sha256"])
@@ -406,7 +413,7 @@ def test_a_section_whose_keys_changed_names_the_keys_added_and_removed(tmp_path)
     synthetic = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]"])
     stage = runner.pipeline_for(synthetic)["demos"]
     paths = runner.Paths(tmp_path, "arm")
-    write_artifact(paths.output(stage), stage="demos", config=section_dump(synthetic, stage.sections), inputs={},
+    write_artifact(paths.output(stage), stage="demos", config=section_dump(synthetic, stage.sections), inputs=_model_input(synthetic),
                    seed=0, datasets={"t": artifacts.Data([0.0, 1.0], "s")})
     assert runner.stage_status(stage, synthetic, paths, {}).fresh
     recorded = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]", "demos={kind: file, path: d.csv, dt: 0.02}"])
