@@ -30,6 +30,8 @@ recorded demonstrations the attribute ``demo_labels``, their labels in order (a 
 
 from __future__ import annotations
 
+import re
+
 import csv
 import json
 from pathlib import Path
@@ -323,7 +325,8 @@ def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
     try:
         art = Artifact(path, "demos")
     except StageOrderError as err:
-        raise LamicError(str(err).replace("; rerun stage demos", "")) from None
+        # an imported file is the user's, not a stage's output: drop the advice to rerun a stage
+        raise LamicError(re.sub(r"; rerun stage demos( with --force)?", "", str(err))) from None
     n = len(joints)
     t = _h5_values(art, "t", (None,))
     k = t.shape[0]
