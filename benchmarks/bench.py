@@ -10,6 +10,7 @@ into assertions. See BENCHMARKS.md for the results and how to read them.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import resource
 import shutil
@@ -17,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import unittest.mock
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +28,12 @@ sys.path.insert(0, str(REPO))
 
 from pipeline.artifacts import Artifact  # noqa: E402
 from pipeline.config import load_config  # noqa: E402
-from pipeline.core.cdmp import avoidance_rollouts  # noqa: E402
+from pipeline.core.cdmp import fajen_rollouts  # noqa: E402
 from pipeline.core.crkr import Crkr, dense_predict  # noqa: E402
 from pipeline.core.gmm import gmr  # noqa: E402
 from pipeline.core.metrics import procrustes_distance, procrustes_distance_batch  # noqa: E402
 from pipeline.core.mic import double_integrator, lqt_gains, simulate  # noqa: E402
-from pipeline.stages import cdmp_model, learn_hyper  # noqa: E402
+from pipeline.stages import learn_hyper  # noqa: E402
 from pipeline.stages.fuse import load_gmm  # noqa: E402
 from pipeline.stages.learn_hyper import Evaluator  # noqa: E402
 
@@ -80,22 +82,18 @@ def prepare(workdir: Path) -> None:
 
 
 def bench_rollout(config, cdmp: Artifact, repeats: int) -> None:
+    """Per rollout, compiled and numpy paths, against the floor of 200 pinocchio FK+J calls."""
     ev = Evaluator(config, cdmp)
     obstacle = np.asarray(config.obstacle.position)
     robot = ev.robot
+    paths = {
+        compiled: fajen_rollouts(ev.model, ev.bounds, robot.fk_jacobian_batch, robot.chain, cutoff=False, dt=ev.dt,
+                                 n_steps=ev.n_steps, damping=ev.damping, pinv_damping=ev.pinv_damping, compiled=compiled)
+        for compiled in (True, False)
+    }  # fmt: skip
 
-    def rollouts(batch: int):
-        avoidance_rollouts(
-            ev.model,
-            ev.bounds,
-            robot.fk_jacobian_batch,
-            cdmp_model.fajen_batch(np.tile(obstacle, (batch, 1)), np.full(batch, 2000.0), np.full(batch, 2.0), False),
-            batch=batch,
-            dt=ev.dt,
-            n_steps=ev.n_steps,
-            damping=ev.damping,
-            pinv_damping=ev.pinv_damping,
-        )
+    def rollouts(batch: int, compiled: bool):
+        paths[compiled](np.tile(obstacle, (batch, 1)), np.full(batch, 2000.0), np.full(batch, 2.0))
 
     import pinocchio as pin
 
@@ -107,18 +105,80 @@ def bench_rollout(config, cdmp: Artifact, repeats: int) -> None:
             pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)
 
     t_floor = median_time(floor, repeats)
-    t_one = median_time(lambda: rollouts(1), repeats)
-    row(f"arm CDMP rollout + Fajen, {ev.n_steps} steps, 1 rollout", fmt(t_one),
-        f"floor {ev.n_steps} × pinocchio FK+J: {fmt(t_floor)}", f"{t_one / t_floor:.1f}× floor (target ≤ 5×)")
-    for batch in (5, 100):
-        t = median_time(lambda b=batch: rollouts(b), max(3, repeats // 2)) / batch
-        row(f"… per rollout in a batch of {batch}", fmt(t), "", f"{t / t_floor:.1f}× floor")
+    row(f"floor: {ev.n_steps} × pinocchio computeFrameJacobian (FK+J), one configuration", fmt(t_floor))
+    for batch, target in ((1, ""), (5, " (target ≤ 1.5×, stretch ≤ 1×)"), (100, "")):
+        reps = repeats if batch < 100 else max(3, repeats // 2)
+        compiled = median_time(lambda b=batch: rollouts(b, True), reps) / batch
+        numpy_path = median_time(lambda b=batch: rollouts(b, False), reps) / batch
+        row(f"arm CDMP rollout + Fajen, {ev.n_steps} steps, per rollout in a batch of {batch}: compiled kernel", fmt(compiled),
+            f"numpy path {fmt(numpy_path)} ({numpy_path / compiled:.1f}×)", f"{compiled / t_floor:.2f}× floor{target}")
     try:
         import movement_primitives  # noqa: F401
     except ImportError:
         row("movement_primitives open_loop + CouplingTermObstacleAvoidance3D", "not installed (optional `bench` extra)")
     else:
         row("movement_primitives open_loop + CouplingTermObstacleAvoidance3D", *_movement_primitives(repeats))
+
+
+# A fresh process that loads the kernel and runs one small batch, printing the seconds it took.
+_KERNEL_PROBE = """
+import time, sys
+start = time.perf_counter()
+import numpy as np
+from pipeline.core import rollout_kernel
+from pipeline.core.chain import Chain
+loaded = time.perf_counter()
+chain = Chain(np.array([-1, 0]), np.tile(np.eye(3), (2, 1, 1)), np.array([[0, 0, 0.1], [0, 0, 0.3]]),
+              np.array([[0, 0, 1.0], [0, 1.0, 0]]), np.array([0, 1]), 1, np.array([0, 0, 0.2]))
+rollout_kernel.fk_jacobian_batch(chain.parents, chain.rotations, chain.translations, chain.axes, chain.columns,
+                                 chain.tip_joint, chain.tip_offset, np.zeros((1, 2)))
+from pipeline.core import dmp
+model = dmp.Dmp(np.zeros((2, 3)), np.zeros(2), np.ones(2), np.zeros(2), 1.0, 100.0, 20.0, 4.0, *dmp.basis(3, 4.0))
+rollout_kernel.Rollouts(model, dmp.TanhBounds(-np.ones(2), np.ones(2)), chain, cutoff=False, dt=0.01, n_steps=5,
+                        damping=1e-3, pinv_damping=1e-3)(np.ones((1, 3)), np.ones(1), np.ones(1))
+print(loaded - start, time.perf_counter() - loaded)
+"""
+
+
+def bench_compile(repeats: int) -> None:
+    """Cold compile of every kernel (an empty numba cache) and the cached load, fresh processes."""
+
+    def probe(cache: str) -> tuple[float, float]:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(REPO))
+        out = subprocess.run([sys.executable, "-c", _KERNEL_PROBE], env=env, check=True, capture_output=True, text=True)
+        imported, ran = (float(v) for v in out.stdout.split())
+        return imported, ran
+
+    cold, warm, imports = [], [], []
+    for _ in range(max(3, repeats // 2)):
+        with tempfile.TemporaryDirectory() as cache:
+            imported, ran = probe(cache)
+            cold.append(ran)
+            imports.append(imported)
+            for _ in range(2):
+                warm.append(probe(cache)[1])
+    row("kernels: cold compile of every kernel (empty cache, fresh process)", fmt(float(np.median(cold))),
+        f"cached load {fmt(float(np.median(warm)))}; import of numpy + numba + the module {fmt(float(np.median(imports)))}",
+        "target ≤ 6 s, once per machine")  # fmt: skip
+
+
+def bench_startup(workdir: Path, repeats: int) -> None:
+    """CLI start-up as processes, beside the bare interpreter."""
+    lamic = str(REPO / ".venv" / "bin" / "lamic")
+
+    def wall(*args: str) -> float:
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            subprocess.run(list(args), cwd=workdir, check=True, capture_output=True)
+            times.append(time.perf_counter() - start)
+        return float(np.median(times))
+
+    bare = wall(sys.executable, "-c", "pass")
+    for args in (("--help",), ("status", "-c", "configs/icub_transport.yaml"), ("run", "--help")):
+        seconds = wall(lamic, *args)
+        target = " (target ≤ 0.3 s)" if args[0] != "run" else ""
+        row(f"`lamic {' '.join(args)}`", fmt(seconds), f"bare `python -c pass`: {fmt(bare)}", f"{seconds / bare:.1f}× bare{target}")
 
 
 def _movement_primitives(repeats: int) -> tuple[str, str, str]:
@@ -156,19 +216,53 @@ def bench_crkr(repeats: int) -> None:
     row("CrKR update growth exponent (100-1600)", f"{exponent(sizes, inc):.2f}", f"dense: {exponent(sizes, dense):.2f}", "target ≤ 2")
 
 
-def bench_learn_hyper(config, cdmp: Artifact, sweep: list[int]) -> None:
-    def run(trials: int, runs: int) -> float:
-        cfg = load_config(config.source, [f"learn_hyper.trials={trials}", f"learn_hyper.runs={runs}"])
-        start = time.perf_counter()
-        learn_hyper.run(cfg, {"train-cdmp": cdmp}, np.random.default_rng(0), Path(tempfile.gettempdir()))
-        return time.perf_counter() - start
+def bench_learn_hyper(config, cdmp: Artifact, workdir: Path, sweep: list[int], repeats: int) -> None:
+    """learn-hyper at the paper's size in-process (compiled and, once, the numpy path) and as a
+    process, then its growth with the number of trials."""
 
-    paper = run(800, 5)
-    row("learn-hyper, paper size (5 runs × 820 rollouts), one run", fmt(paper), "naive anchor: about 4 min", f"{240 / paper:.1f}× (target ≥ 25×, ≤ 10 s)")
-    times = [run(trials, 5) for trials in sweep]
+    def run(trials: int = 800, runs: int = 5, compiled: bool = True) -> float:
+        cfg = load_config(config.source, [f"learn_hyper.trials={trials}", f"learn_hyper.runs={runs}"])
+        chosen = functools.partial(fajen_rollouts, compiled=compiled)
+        with unittest.mock.patch.object(learn_hyper, "fajen_rollouts", chosen):
+            start = time.perf_counter()
+            learn_hyper.run(cfg, {"train-cdmp": cdmp}, np.random.default_rng(0), Path(tempfile.gettempdir()))
+            return time.perf_counter() - start
+
+    paper = float(np.median([run() for _ in range(3)]))
+    numpy_path = run(compiled=False)
+    row("learn-hyper, paper size (5 runs × 820 rollouts + landscape + held-out), in-process", fmt(paper),
+        f"numpy path (one run): {fmt(numpy_path)}", f"{numpy_path / paper:.1f}× faster (target ≤ 5 s, stretch ≤ 3 s)")  # fmt: skip
+    lamic = str(REPO / ".venv" / "bin" / "lamic")
+    process = []
+    for _ in range(3):
+        start = time.perf_counter()
+        subprocess.run([lamic, "learn-hyper", "-q", "--force", "-c", "configs/icub_transport.yaml"], cwd=workdir, check=True)
+        process.append(time.perf_counter() - start)
+    row("learn-hyper, paper size, as a `lamic learn-hyper` process", fmt(float(np.median(process))),
+        f"in-process: {fmt(paper)}", f"start-up and publication: {fmt(float(np.median(process)) - paper)}")  # fmt: skip
+    times = [run(trials) for trials in sweep]
     for trials, seconds in zip(sweep, times):
         row(f"learn-hyper, 5 runs × {trials} trials", fmt(seconds))
     row(f"learn-hyper growth exponent ({sweep[0]}-{sweep[-1]} trials)", f"{exponent(sweep, times):.2f}", "", "target ≤ 1.2")
+
+
+def bench_report(workdir: Path, repeats: int) -> None:
+    """The arm report stage as a process, beside the floor of any figure-writing process."""
+    lamic = str(REPO / ".venv" / "bin" / "lamic")
+    subprocess.run([lamic, "run", "-q", "-c", "configs/icub_transport.yaml", "--set", "report.seeds=[0]"], cwd=workdir, check=True)
+    floor_code = "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot as plt; plt.figure().savefig('/dev/null', format='png')"
+    times, floor = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        subprocess.run([lamic, "report", "-q", "--force", "-c", "configs/icub_transport.yaml", "--set", "report.seeds=[0]"],
+                       cwd=workdir, check=True)  # fmt: skip
+        times.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", floor_code], check=True)
+        floor.append(time.perf_counter() - start)
+    seconds = float(np.median(times))
+    row("arm report stage, as a `lamic report` process (seed 0 only)", fmt(seconds),
+        f"floor: a process that imports matplotlib and saves one figure {fmt(float(np.median(floor)))}", "target ≤ 2 s")  # fmt: skip
 
 
 def bench_core(workdir: Path, repeats: int) -> None:
@@ -207,10 +301,17 @@ def bench_pipeline() -> None:
             lines += [(config, line) for line in out.stdout.splitlines() if " wrote " in line]
         total = time.perf_counter() - start
         peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # KiB -> MiB
+    companions = 0.0
     for config, line in lines:
         stage, rest = line.split(None, 1)
-        row(f"stage {stage} ({Path(config).stem})", rest.split("(")[-1].rstrip(")"))
-    row("whole reproduction (both configs, after install)", fmt(total), f"peak memory {peak:.0f} MiB", "target ≤ 60 s, ≤ 1 GiB")
+        run = rest.split()[1].split("/")[1]  # "wrote runs/<run>/<artifact>.h5 (0.12 s)"
+        seconds = rest.split("(")[-1].rstrip(")")
+        if "-seed" in run:
+            companions += float(seconds.split()[0])
+        else:
+            row(f"stage {stage} ({run})", seconds)
+    row("companion runs (seeds 1-4), every stage", fmt(companions))
+    row("whole reproduction (both configs, after install)", fmt(total), f"peak memory {peak:.0f} MiB", "target ≤ 30 s (stretch ≤ 20 s), ≤ 1 GiB")
 
 
 def main() -> int:
@@ -226,9 +327,12 @@ def main() -> int:
         config = load_config("configs/icub_transport.yaml")
         cdmp = Artifact(workdir / "runs" / "icub_transport" / "cdmp.h5", "train-cdmp")
         bench_rollout(config, cdmp, repeats)
+        bench_compile(repeats)
+        bench_startup(workdir, repeats)
         bench_crkr(repeats)
         bench_core(workdir, repeats)
-        bench_learn_hyper(config, cdmp, sweep)
+        bench_learn_hyper(config, cdmp, workdir, sweep, repeats)
+        bench_report(workdir, repeats)
     bench_pipeline()
     print("| row | figure | reference (same run) | ratio / target |")
     print("|---|---|---|---|")

@@ -30,10 +30,9 @@ recorded demonstrations the attribute ``demo_labels``, their labels in order (a 
 
 from __future__ import annotations
 
-import re
-
 import csv
 import json
+import re
 from pathlib import Path
 
 import numpy as np
