@@ -9,7 +9,7 @@ import json
 import pytest
 from conftest import REPO, lamic, run_shipped
 
-from pipeline.core import fields
+from pipeline.core import fields, rollout_kernel
 
 pytestmark = pytest.mark.gate
 
@@ -46,6 +46,9 @@ def test_the_arm_under_an_unseen_seed_passes(tmp_path):
 def test_a_flipped_fajen_steering_sense_fails(tmp_path, monkeypatch):
     original = fields.fajen
     monkeypatch.setattr(fields, "fajen", lambda *args, **kwargs: -original(*args, **kwargs))
+    # the compiled rollout has its own field, linear in gamma: a negative gamma flips its sense
+    compiled = rollout_kernel.Rollouts.__call__
+    monkeypatch.setattr(rollout_kernel.Rollouts, "__call__", lambda self, o, gamma, beta: compiled(self, o, -gamma, beta))
     assert _gated_failures(_compare(_arm(tmp_path), "icub_transport"), "icub_transport")
 
 
