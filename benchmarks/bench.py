@@ -194,6 +194,15 @@ def _movement_primitives(repeats: int) -> tuple[str, str, str]:
 
 
 def bench_crkr(repeats: int) -> None:
+    """CrKR's incremental update against a dense solve, both on one BLAS thread: on a shared
+    2-core machine a second OpenBLAS thread makes the dense reference's times swing 10-fold."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        _bench_crkr(repeats)
+
+
+def _bench_crkr(repeats: int) -> None:
     rng = np.random.default_rng(0)
     sizes = [100, 200, 400, 800, 1600]
     inc, dense = [], []
