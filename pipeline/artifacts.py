@@ -903,16 +903,25 @@ class Artifact:
         with reading(self.path, self.stage, self._identity) as f:
             if name not in f or not isinstance(f[name], h5py.Dataset):
                 raise LamicError(f"{self.path}: dataset {name!r} is missing; rerun stage {self.stage}")
-            _check_size(f[name].id, f[name].shape, f[name].dtype, f.id.get_filesize())
-            values = f[name][()]
-        values = np.asarray(values)
-        ok = values.ndim == len(shape) and all(s is None or s == n for s, n in zip(shape, values.shape))
-        if not ok:
-            want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
-            raise LamicError(f"{self.path}: dataset {name!r} has shape {values.shape}, expected {want}")
+            dset = f[name]
+            # shape and size from the header, before anything is allocated
+            found = tuple(dset.shape or ())
+            if len(found) != len(shape) or not all(s is None or s == n for s, n in zip(shape, found)):
+                want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+                raise LamicError(f"{self.path}: dataset {name!r} has shape {found}, expected {want}")
+            size = int(np.prod(found, dtype=object)) * dset.dtype.itemsize
+            if size > MAX_DATASET_BYTES:
+                raise LamicError(f"{self.path}: dataset {name!r} of shape {found} needs {size:,} bytes; "
+                                 f"at most {MAX_DATASET_BYTES:,} are read")  # fmt: skip
+            _check_size(dset.id, dset.shape, dset.dtype, f.id.get_filesize())
+            values = np.asarray(dset[()])
         if values.dtype.kind == "f" and not np.all(np.isfinite(values)):
             raise LamicError(f"{self.path}: dataset {name!r} holds non-finite values")
         return values
+
+
+# The largest dataset a read allocates, bytes: the largest stage working set config.py allows.
+MAX_DATASET_BYTES = 4 * 2**30
 
 
 def _check_size(dset, shape, dtype, filesize: int) -> None:

@@ -476,3 +476,14 @@ def test_every_size_is_bounded(work, monkeypatch, case):
 
 def test_the_bounds_are_the_documented_sizes():
     assert (demos_stage.MAX_DEMOS, demos_stage.MAX_SAMPLES, demos_stage.MAX_GRID) == (1000, 1_000_000, 100_000)
+
+
+def test_a_dataset_declared_huge_is_refused_before_it_is_read(work):
+    """A chunked dataset of 5,000 x 10^6 x 7 doubles (280 GB) in a file of a few kB: no data is
+    stored, so only the header's shape can stop the allocation."""
+
+    def huge(f):
+        replace(f, "q", shape=(5000, 10**6, 7), dtype="f8", chunks=(1, 1000, 7))
+
+    demos_h5(work, huge)
+    refused(work, ["demos", "-c", ICUB, "--from", "d.h5"], "d.h5", "'q'")
