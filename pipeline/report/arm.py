@@ -3,8 +3,6 @@ joint trajectory with its uncertainty and the joint limits."""
 
 from __future__ import annotations
 
-import io
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -12,12 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
-
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
+from pipeline.report.drawing import png, tight_layout  # noqa: E402
 
 
 def _ellipse(ax, mean: np.ndarray, cov: np.ndarray, **style) -> None:
@@ -64,8 +57,8 @@ def figure5(
     axes[0, 0].set_title("Cartesian GMM")
     axes[1, 0].set_title("Joint GMM")
     fig.suptitle("GMM of the demonstrations (gray) with 1-sigma components (red), cf. paper Figure 5")
-    fig.tight_layout()
-    return _png(fig)
+    tight_layout(fig)
+    return png(fig)
 
 
 def _joint_panels(lower: np.ndarray, upper: np.ndarray, names: list[str], dpi: int):
@@ -94,8 +87,8 @@ def _finish_joint_panels(fig, handles, labels, title: str) -> bytes:
     labels = [*labels, "joint limits"]
     fig.legend(handles, labels, loc="lower right", ncol=len(labels), fontsize=9)
     fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0.04, 1, 1))
-    return _png(fig)
+    tight_layout(fig, rect=(0, 0.04, 1, 1))
+    return png(fig)
 
 
 def fused_joints(
@@ -184,8 +177,8 @@ def figure7(
         ax.grid(alpha=0.3)
     ax.set_xlabel("t (s)")
     fig.suptitle("End-effector paths with and without the obstacle (shaded: the safety band per axis), cf. paper Figure 7")
-    fig.tight_layout()
-    return _png(fig)
+    tight_layout(fig)
+    return png(fig)
 
 
 def joints_figure(

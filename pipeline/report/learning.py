@@ -12,8 +12,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
+from numpy.lib.stride_tricks import sliding_window_view  # noqa: E402
 
-from pipeline.report.arm import _png  # noqa: E402
+from pipeline.report.drawing import png, tight_layout  # noqa: E402
 
 
 def fig_landscape(
@@ -95,8 +96,8 @@ def fig_landscape(
     legend = ax.legend(handles, labels, fontsize=8, loc="upper right", framealpha=0.85)
     legend.get_frame().set_facecolor("0.85")
     ax.set_title(f"Cost landscape at the paper's obstacle ({len(gamma)} x {len(beta)} grid)")
-    fig.tight_layout()
-    return _png(fig)
+    tight_layout(fig)
+    return png(fig)
 
 
 def figure8(
@@ -139,12 +140,14 @@ def figure8(
     window = max(1, min(25, n))
     if n >= window:
         pooled = np.median(trial_cost, axis=0)
-        moving = np.array([np.median(pooled[max(0, k - window + 1) : k + 1]) for k in range(n)])
+        # the median of the last ``window`` trials (of all trials so far, for the first ones)
+        head = [np.median(pooled[: k + 1]) for k in range(window - 1)]
+        moving = np.concatenate([head, np.median(sliding_window_view(pooled, window), axis=1)])
         ax_trials.plot(trials, moving, color="0.2", lw=1.4, label=f"moving median of {window} (median over runs)")
         ax_trials.legend(fontsize=7)
     ax_trials.set_yscale("log")
     ax_trials.set_xlabel("trial")
     ax_trials.set_ylabel("exploring trial cost\n(random obstacle)")
     ax_trials.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    return _png(fig)
+    tight_layout(fig)
+    return png(fig)

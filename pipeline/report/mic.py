@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pipeline import verdicts  # noqa: E402
-from pipeline.report.arm import _png  # noqa: E402
+from pipeline.report.drawing import png, tight_layout  # noqa: E402
 
 NEGATIVE_DIAGONAL = (
     "A diagonal entry of −K_q or −K_q̇ can be negative in a stable loop: the blocks are not symmetric, and a joint's own "
@@ -111,8 +111,8 @@ def gains_figure(
     ax_push.grid(alpha=0.3, which="both")
     fig.suptitle(f"Minimal intervention control, {reading} reading: R / (median(Q)·Δt²) = {r_ratio:.2g}")
     fig.text(0.5, 0.01, NEGATIVE_DIAGONAL, ha="center", fontsize=8, wrap=True)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
-    return _png(fig)
+    tight_layout(fig, rect=(0, 0.04, 1, 0.97))
+    return png(fig)
 
 
 def sensitivity_figure(
@@ -154,13 +154,19 @@ def sensitivity_figure(
     fig.legend(handles[:-1] + [plt.Line2D([], [], color="k", ls="--", lw=0.9)], labels[:-1] + ["threshold of the verdict"],
                loc="lower center", ncol=len(readings) + 1, fontsize=8)
     fig.suptitle("Sensitivity of the minimal-intervention statistics to R (dotted: each reading's shipped R)")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    return _png(fig)
+    tight_layout(fig, rect=(0, 0.07, 1, 1))
+    return png(fig)
 
 
 def figures_from_artifact(control, names: list[str], dpi: int) -> dict[str, bytes]:
     """gains_full.png, gains_position.png and mic_sensitivity.png from a control artifact (the
     ``Artifact`` of stage control)."""
+    return {name: function(*args) for name, (function, args) in figure_calls(control, names, dpi).items()}
+
+
+def figure_calls(control, names: list[str], dpi: int) -> dict[str, tuple]:
+    """What figures_from_artifact draws, as calls (function, arguments) by file name: the arrays
+    are read from the artifact here, the drawing is left to the caller (pipeline.report.parallel)."""
     t = control.array("t", (None,))
     steps, n = t.shape[0], len(names)
     variance = control.array("variance", (steps,))
@@ -177,16 +183,16 @@ def figures_from_artifact(control, names: list[str], dpi: int) -> dict[str, byte
             "ratio": float(control.attrs[f"{reading}_push_median_ratio"]),
             "spearman": float(control.attrs[f"{reading}_push_spearman"]),
         }
-        out[f"gains_{reading}.png"] = gains_figure(
+        out[f"gains_{reading}.png"] = (gains_figure, (
             t, reading, arr["stiffness"], arr["stiffness_eigenvalues"], arr["damping"], arr["damping_eigenvalues"],
             control.array(f"{reading}/spectral_radius", (steps,)), variance, pushes,
             float(control.attrs[f"{reading}_r_ratio"]), names, dpi,
-        )
+        ))
         readings[reading] = {
             **{k: control.array(f"sensitivity/{reading}/{k}", (None,)) for k in ("ratio", "share", "spearman", "spectral_radius")},
             "chosen": float(control.attrs[f"{reading}_control_weight"]),
             "scale": float(control.attrs[f"{reading}_median_precision_dt2"]),
         }
     thresholds = {"ratio": verdicts.MIC_RATIO, "share": verdicts.MIC_SHARE, "spearman": verdicts.MIC_SPEARMAN, "spectral_radius": 1.0}
-    out["mic_sensitivity.png"] = sensitivity_figure(control.array("sensitivity/R", (None,)), readings, thresholds, dpi)
+    out["mic_sensitivity.png"] = (sensitivity_figure, (control.array("sensitivity/R", (None,)), readings, thresholds, dpi))
     return out

@@ -17,11 +17,9 @@ from pipeline import verdicts
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
-from pipeline.report import arm, document, learning, mic
+from pipeline.report import arm, document, learning, mic, parallel
 from pipeline.report.paper import ARM
-from pipeline.robots import make_robot
 from pipeline.stages.base import COMPANION, StageResult
-from pipeline.stages.fuse import load_gmm
 
 
 CAPTIONS = {
@@ -38,17 +36,44 @@ CAPTIONS = {
 PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 
 
-def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
+# The figures in the order they are taken for drawing: the slowest first, so that the processes
+# drawing them (pipeline.report.parallel) finish at about the same time.
+DRAWING_ORDER = ("gains_full.png", "gains_position.png", "mic_sensitivity.png", "joints.png", "fused_joints.png",
+                 "fig8_learning.png", "fig5_gmm.png", "fig7_cartesian.png", "fig_landscape.png")
+
+
+def _drawing(config: Config, inputs: dict[str, Artifact]) -> parallel.Drawing:
+    """The figures, their drawing started; ``.result()`` gives each one's PNG bytes by file name,
+    in the order of CAPTIONS."""
+    calls = _figure_calls(config, inputs)
+    order = [name for name in DRAWING_ORDER if name in calls] + [name for name in calls if name not in DRAWING_ORDER]
+    return parallel.Drawing(calls, order)
+
+
+def _gmm(fit: Artifact, space: str) -> tuple[np.ndarray, np.ndarray]:
+    """Means (H, D) and covariances (H, D, D) of one of gmm.h5's GMMs (what the figures draw of
+    stages.fuse.load_gmm, without importing the fusion code)."""
+    means = fit.array(f"{space}/means", (None, None))
+    d = means.shape[1]
+    return means, fit.array(f"{space}/covariances", (means.shape[0], d, d))
+
+
+def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tuple]:
+    """Each figure as a call (function, arguments) by file name: every array is read here."""
     demos, fit, fused, cdmp, crkr, control = (
         inputs[k] for k in ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control")
     )
-    robot = make_robot(config)
-    n, dpi = robot.n_joints, config.report.dpi
+    # The robot's joint limits as train-cdmp stored them (its DMP's bounds are robot.limits, and it
+    # is stale whenever the robot section changes): the report needs not build the robot
+    # (pinocchio and the URDF, 0.1-0.3 s).
+    lower = cdmp.array("dmp/lower", (None,))
+    n, dpi = lower.shape[0], config.report.dpi
+    upper = cdmp.array("dmp/upper", (n,))
     names = json.loads(demos.attrs["joint_names"])
     t = demos.array("t", (None,))
     x = demos.array("x", (None, t.shape[0], 3))
     q = demos.array("q", (x.shape[0], t.shape[0], n))
-    cart, joint = load_gmm(fit, "cartesian"), load_gmm(fit, "joint")
+    cart, joint = _gmm(fit, "cartesian"), _gmm(fit, "joint")
     mean = fused.array("fused/mean", (t.shape[0], 2 * n))
     cov = fused.array("fused/cov", (t.shape[0], 2 * n, 2 * n))
     std = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2)[:, :n], 0.0))
@@ -76,17 +101,17 @@ def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
     }
     obstacle = np.asarray(config.obstacle.position, dtype=float)
     return {
-        "fig5_gmm.png": arm.figure5(t, x, q, (cart.means, cart.covariances), (joint.means, joint.covariances), names, dpi),
-        "fused_joints.png": arm.fused_joints(t, q, mean[:, :n], std, robot.limits.lower, robot.limits.upper, names, dpi),
-        "fig7_cartesian.png": arm.figure7(t_roll, cartesian, obstacle, config.obstacle.safety_radius, dpi),
-        "fig8_learning.png": learning.figure8(
+        "fig5_gmm.png": (arm.figure5, (t, x, q, cart, joint, names, dpi)),
+        "fused_joints.png": (arm.fused_joints, (t, q, mean[:, :n], std, lower, upper, names, dpi)),
+        "fig7_cartesian.png": (arm.figure7, (t_roll, cartesian, obstacle, config.obstacle.safety_radius, dpi)),
+        "fig8_learning.png": (learning.figure8, (
             crkr.array("trials/cost", (runs, None))[:, int(crkr.array("trials/initial", (None,)).sum()) :],
             crkr.array("curves/greedy_trial", (None,)),
             crkr.array("curves/greedy_cost", (runs, None)),
             float(crkr.attrs["optimum_cost"]),
             dpi,
-        ),
-        "fig_landscape.png": learning.fig_landscape(
+        )),
+        "fig_landscape.png": (learning.fig_landscape, (
             *(crkr.array(f"landscape/{key}", (None,)) for key in ("gamma", "beta")),
             *(crkr.array(f"landscape/{key}", (None, None)) for key in ("cost", "valley", "min_distance", "saturated")),
             (float(crkr.attrs["landscape_gamma"]), float(crkr.attrs["landscape_beta"])),
@@ -95,9 +120,9 @@ def _figures(config: Config, inputs: dict[str, Artifact]) -> dict[str, bytes]:
             config.obstacle.safety_radius,
             float(crkr.attrs["margin"]),
             dpi,
-        ),
-        "joints.png": arm.joints_figure(t_roll, joints, robot.limits.lower, robot.limits.upper, names, dpi),
-        **mic.figures_from_artifact(control, names, dpi),
+        )),
+        "joints.png": (arm.joints_figure, (t_roll, joints, lower, upper, names, dpi)),
+        **mic.figure_calls(control, names, dpi),
     }
 
 
@@ -199,16 +224,20 @@ def seed_tables(runs: dict[int, Artifact]) -> tuple[list[str], list[list[str]], 
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
-    evaluated = inputs["evaluate"]
-    names = [name.removeprefix("metrics/") for name in evaluated.dataset_names() if name.startswith("metrics/")]
-    metrics = {key: float(evaluated.array(f"metrics/{key}", ())) for key in names}
-    units = {key: evaluated.units(f"metrics/{key}") for key in names}
-    own = [verdicts.from_json(v) for v in json.loads(evaluated.attrs["verdicts"])]
-    flags = json.loads(evaluated.attrs["flags"])
-    figures = _figures(config, inputs)
-    rows = [[key, f"{value:.6g}", units[key], f"{ARM[key]:g}" if key in ARM else "—"] for key, value in metrics.items()]
-    runs = seed_runs(config, inputs)
-    seed_header, seed_rows, over = seed_tables(runs)
+    # The figures are drawn by other processes while this one reads the tables, then joins in.
+    with _drawing(config, inputs) as drawing:
+        evaluated = inputs["evaluate"]
+        names = [name.removeprefix("metrics/") for name in evaluated.dataset_names() if name.startswith("metrics/")]
+        metrics = {key: float(evaluated.array(f"metrics/{key}", ())) for key in names}
+        units = {key: evaluated.units(f"metrics/{key}") for key in names}
+        own = [verdicts.from_json(v) for v in json.loads(evaluated.attrs["verdicts"])]
+        flags = json.loads(evaluated.attrs["flags"])
+        rows = [[key, f"{value:.6g}", units[key], f"{ARM[key]:g}" if key in ARM else "—"] for key, value in metrics.items()]
+        runs = seed_runs(config, inputs)
+        seed_header, seed_rows, over = seed_tables(runs)
+        mic_table = control_table(inputs["control"])
+        crkr_table = learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)
+        figures = drawing.result()
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
         *[("p", f"FLAG: {flag}.") for flag in flags],
@@ -224,9 +253,9 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         ("table", seed_header, seed_rows),
         ("table", verdicts.HEADER, [v.row() for v in over]),
         ("h", "Minimal intervention control, both readings"),
-        ("table", *control_table(inputs["control"])),
+        ("table", *mic_table),
         ("h", "What learn-hyper learned"),
-        ("table", *learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)),
+        ("table", *crkr_table),
         ("h", "Metrics"),
         ("table", ["metric", "this run", "unit", "paper"], rows),
         ("h", "Figures"),
