@@ -26,12 +26,12 @@ from __future__ import annotations
 
 import json
 import math
-import stat
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.errors import LamicError
+from pipeline.userfile import read_bounded
 
 DIRECTIONS = ("lower", "higher", "none")
 
@@ -166,25 +166,7 @@ def _read(path: Path) -> dict:
     """The file's JSON object, read within MAX_BYTES and MAX_DEPTH (not yet its schema)."""
     path = Path(path)
     unreadable = f"{path}: not a readable JSON file"
-    try:
-        info = path.stat()
-    except FileNotFoundError:
-        raise LamicError(f"{path}: file not found") from None
-    except (OSError, ValueError) as err:  # ValueError: a NUL in the name
-        raise LamicError(f"{unreadable}: {getattr(err, 'strerror', None) or err}") from None
-    if stat.S_ISDIR(info.st_mode):
-        raise LamicError(f"{unreadable}: it is a directory")
-    if not stat.S_ISREG(info.st_mode):
-        raise LamicError(f"{unreadable}: not a regular file")
-    if info.st_size > MAX_BYTES:
-        raise LamicError(f"{path}: {info.st_size} bytes; a metrics or baseline file has at most {MAX_BYTES} bytes")
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(MAX_BYTES + 1)
-    except OSError as err:
-        raise LamicError(f"{unreadable}: {err.strerror or err}") from None
-    if len(raw) > MAX_BYTES:  # grew since stat
-        raise LamicError(f"{path}: more than {MAX_BYTES} bytes; a metrics or baseline file has at most {MAX_BYTES} bytes")
+    raw = read_bounded(path, MAX_BYTES, refusal="not a readable JSON file", missing="file not found")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:

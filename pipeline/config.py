@@ -12,10 +12,8 @@ from __future__ import annotations
 import copy
 import functools
 import math
-import os
 import re
 import reprlib
-import stat
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
@@ -950,36 +948,9 @@ def read_config(path: Path) -> str:
     It is opened without blocking and checked before a byte is read, so that a FIFO, a device or
     a directory is refused at once instead of hanging or reading without end.
     """
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
-    except FileNotFoundError:
-        raise LamicError(f"{path}: config file not found") from None
-    except IsADirectoryError:
-        raise LamicError(f"{path}: cannot read config: it is a directory") from None
-    except OSError as err:
-        raise LamicError(f"{path}: cannot read config: {err.strerror or type(err).__name__}") from None
-    try:
-        info = os.fstat(fd)
-        if stat.S_ISDIR(info.st_mode):
-            raise LamicError(f"{path}: cannot read config: it is a directory")
-        if not stat.S_ISREG(info.st_mode):
-            raise LamicError(f"{path}: cannot read config: not a regular file (a FIFO, socket or device)")
-        if info.st_size > MAX_CONFIG_BYTES:
-            raise LamicError(f"{path}: cannot read config: {info.st_size:,} bytes; at most {MAX_CONFIG_BYTES:,} allowed")
-        chunks, size = [], 0
-        while size <= MAX_CONFIG_BYTES:  # a file that grew since fstat stops one byte past the bound
-            chunk = os.read(fd, MAX_CONFIG_BYTES + 1 - size)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as err:
-        raise LamicError(f"{path}: cannot read config: {err.strerror or type(err).__name__}") from None
-    finally:
-        os.close(fd)
-    data = b"".join(chunks)
-    if len(data) > MAX_CONFIG_BYTES:
-        raise LamicError(f"{path}: cannot read config: more than {MAX_CONFIG_BYTES:,} bytes")
+    from pipeline.userfile import read_bounded
+
+    data = read_bounded(path, MAX_CONFIG_BYTES, refusal="cannot read config", missing="config file not found")
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as err:
