@@ -28,14 +28,12 @@ The rule, in one place (README.md, "Baselines", says the same):
 from __future__ import annotations
 
 import math
-import platform
 import re
-import subprocess
-from datetime import datetime, timezone
-from pathlib import Path
 
 import numpy as np
 from scipy.stats import t as student_t
+
+from pipeline.provenance import commit, machine, now
 
 DETERMINISTIC = 1e-9
 ABS, REL = 1e-9, 1e-6
@@ -126,39 +124,6 @@ def rule_text(metrics: dict[str, dict]) -> str:
     return head + "; only a gated metric worse beyond its tolerance, or a missing one, fails"
 
 
-def machine() -> dict[str, str]:
-    """The CPU model and the BLAS library and kernel in use."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        from threadpoolctl import threadpool_info
-
-        blas = ", ".join(sorted(
-            f"{i.get('internal_api')} {i.get('version')} ({i.get('architecture', '?')} kernel)"
-            for i in threadpool_info()
-            if i.get("user_api") == "blas"
-        ))
-    except ImportError:
-        blas = "unknown (threadpoolctl not installed)"
-    return {"cpu": cpu, "blas": blas or "none found", "python": platform.python_version(), "numpy": np.__version__}
-
-
-def commit() -> str:
-    """The git commit of the working tree, with '+dirty' if it has changes; '' outside git."""
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return ""
-    return head + ("+dirty" if dirty else "")
-
-
 def document(samples: dict[int, dict[str, float]], configs: list[str], params: dict, made_at: str) -> dict:
     """The whole baseline file's content; ``made_at`` is the commit() from before the runs."""
     metrics = build(samples)
@@ -168,7 +133,7 @@ def document(samples: dict[int, dict[str, float]], configs: list[str], params: d
             "seeds": sorted(samples),
             "commit": made_at,
             "machine": machine(),
-            "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "date": now(),
         },
         "rule": rule_text(metrics),
         "metrics": metrics,

@@ -910,8 +910,17 @@ MODELS = {"point": ToyConfig, "urdf": ArmConfig}
 # Loading
 
 
+# Sections whose ``kind`` chooses their model: an override that switches the kind drops the keys
+# the new kind does not have (`--set demos.kind=file --set demos.path=F` on a synthetic config),
+# keeping those both kinds share (dt, margin) and those set by an override.
+KINDS = {"demos": {"synthetic": SyntheticDemos, "file": FileDemos}}
+
+
 def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
-    """Apply ``section.key=value`` overrides to a raw config; values are parsed as YAML."""
+    """Apply ``section.key=value`` overrides to a raw config; values are parsed as YAML. An
+    override of a KINDS section's kind to another kind keeps of the section only the keys that
+    kind has, and those set by an earlier override."""
+    set_by_user: set[tuple[str, ...]] = set()
     for item in overrides:
         key, sep, text = item.partition("=")
         path = key.strip().split(".")
@@ -925,7 +934,14 @@ def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
             if not isinstance(child, dict):
                 raise LamicError(f"--set {echo(item)}: {clip('.'.join(path[: i + 1]))} is not a section")
             node = child
-        node[path[-1]] = parse_yaml(text, f"--set {clip(key)}")
+        value = parse_yaml(text, f"--set {clip(key)}")
+        if len(path) == 2 and path[1] == "kind" and path[0] in KINDS and node.get("kind") != value:
+            model = KINDS[path[0]].get(value) if isinstance(value, str) else None
+            if model is not None:
+                for name in [k for k in node if k not in model.model_fields and (path[0], k) not in set_by_user]:
+                    del node[name]
+        node[path[-1]] = value
+        set_by_user.add(tuple(path))
     return raw
 
 

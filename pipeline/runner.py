@@ -6,8 +6,11 @@ computed from the config sections the stage reads as they are now (and from the 
 stochastic stage), from input artifacts whose content is what it recorded and from input files
 (robot.urdf, demos.path, and the URDF robot.model resolves to in the icub-models wheel) whose
 bytes are those it recorded, every report file it wrote (recorded relative to reports/<run>/) is
-unchanged, and every upstream stage is fresh. Only content counts: ``touch`` changes nothing, and a comment, blank line or key
-order in the YAML changes nothing either because the validated sections are compared.
+unchanged, the code the stage runs is the code it ran (pipeline.codehash: its module and the lamic
+modules that imports, compared as parsed code), and every upstream stage is fresh. Only content
+counts: ``touch`` changes nothing, and a comment, blank line or key order in the YAML, or a comment
+or docstring in the code, changes nothing either because validated sections and parsed code are
+compared.
 
 numpy (and through pipeline.artifacts, h5py) is imported where it is used: `lamic status` loads
 no stage module and `lamic --help` not even this one (issue 13, a fast start).
@@ -23,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pipeline
-from pipeline import artifacts
+from pipeline import artifacts, codehash
 from pipeline.artifacts import Artifact
 from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
@@ -63,6 +66,57 @@ class Status:
     @property
     def fresh(self) -> bool:
         return self.state == "fresh"
+
+
+IMPORT = "import.json"  # runs/<run>/import.json: the demonstrations `lamic demos --from` imported
+
+
+def load(config_file: Path, sets: list[str], root: Path = Path(".")) -> tuple[Config, Paths]:
+    """The config of a command (the file, then the run's import, then ``sets``) and its paths.
+
+    A run whose demonstrations were imported (`lamic demos --from FILE`, see ``remember_import``)
+    keeps them: its runs/<run>/import.json holds the overrides that import applied, and every
+    later command on that run applies them before its own ``--set``, so `lamic status` and
+    `lamic run` see the import as the run's demos section, not as a change to undo.
+    """
+    config = load_config(config_file, sets)
+    paths = Paths(root=root, name=config.run.name)
+    imported = imported_overrides(paths)
+    if imported:
+        config = load_config(config_file, [*imported, *sets])
+    return config, paths
+
+
+def imported_overrides(paths: Paths) -> list[str]:
+    """The overrides of the run's recorded import, or [] if it has none."""
+    from pipeline.userfile import read_bounded
+
+    path = paths.runs / IMPORT
+    if not path.exists():
+        return []
+    data = read_bounded(path, 64 * 1024, refusal="cannot read the run's import record", missing="missing")
+    try:
+        overrides = json.loads(data)["overrides"]
+    except (ValueError, KeyError, TypeError):
+        overrides = None
+    if not (isinstance(overrides, list) and all(isinstance(o, str) and o.startswith("demos.") for o in overrides)):
+        raise LamicError(f"{path}: not an import record of lamic (expected {{\"overrides\": [\"demos.kind=file\", ...]}}); "
+                         f"remove it, or rerun `lamic demos --from FILE`")
+    return overrides
+
+
+def remember_import(paths: Paths, overrides: list[str], file: Path) -> None:
+    """Record that the run's demos are imported from ``file`` by ``overrides`` (under ``locked``)."""
+    record = {"overrides": overrides, "file": str(file), "sha256": _file_hash(file)}
+    artifacts.write_file_atomic(paths.runs / IMPORT, (json.dumps(record, indent=2) + "\n").encode())
+
+
+def forget_import(paths: Paths) -> bool:
+    """Drop the run's import record (under ``locked``); whether there was one."""
+    path = paths.runs / IMPORT
+    existed = path.exists()
+    path.unlink(missing_ok=True)
+    return existed
 
 
 def pipeline_for(config: Config) -> dict[str, Stage]:
@@ -198,6 +252,11 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         return stale("config changed: " + ", ".join(changed))
     if stage.stochastic and art.attrs.get("seed") != config.run.seed:
         return stale(f"run.seed changed ({art.attrs.get('seed')} -> {config.run.seed})")
+    edited = _code_changes(art, stage)
+    if edited is None:
+        return stale("artifact records no code hashes (written before lamic recorded its code); rerun it")
+    if edited:
+        return stale("code changed: " + ", ".join(edited))
     for name in stage.inputs:
         up = upstream[name]
         if not up.fresh:
@@ -235,6 +294,23 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     return Status(stage.name, "fresh", content=content)
 
 
+def code_attrs(stage: Stage) -> dict[str, str]:
+    """The artifact attribute that records the code a stage runs: {"code": JSON {file: hash}}."""
+    return {"code": artifacts.canonical_json(codehash.stage_code(stage.module))}
+
+
+def _code_changes(art: Artifact, stage: Stage) -> list[str] | None:
+    """The lamic files whose code differs from what the stage ran when it wrote ``art``, or None
+    if the artifact recorded none."""
+    try:
+        recorded = json.loads(art.attrs.get("code", ""))
+    except (TypeError, ValueError):
+        recorded = None
+    if not isinstance(recorded, dict):
+        return None
+    return codehash.changed(recorded, codehash.stage_code(stage.module))
+
+
 def _shown(path: Path, paths: Paths) -> Path:
     """A path as the user knows it: relative to the working root, e.g. reports/toy/metrics.json."""
     try:
@@ -264,26 +340,15 @@ def locked(paths: Paths):
     nothing but a pid: lamic writes its own pid there only once it holds the lock, and never
     touches a file that is not its lock. Holding it, any temp file in the run or report folder is
     a leftover of an interrupted writer and is removed.
+
+    A command that leaves the run folder holding nothing but the lock (it was refused before it
+    wrote anything) removes the lock and the folders it created, so a refused command leaves
+    nothing behind. The lock is removed while held, so a process that locks a lock file checks
+    that the file is still the one under that name, and tries again if not.
     """
+    created = [folder for folder in (paths.runs, paths.reports) if not folder.exists()]
+    fd = _acquire(paths)
     try:
-        paths.runs.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise LamicError(f"{paths.runs}: cannot create the run folder: {err.strerror or err}") from None
-    lock_path = paths.runs / ".lock"
-    fd = _open_lock(lock_path)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
-            raise LamicError(
-                f"{paths.runs}: in use by lamic process {holder}; wait for it to finish"
-            ) from None
-        except OSError as err:
-            raise LamicError(f"{lock_path}: cannot lock the run: {err.strerror or err}") from None
-        held = os.pread(fd, 64, 0).strip()
-        if held and not held.isdigit():
-            raise LamicError(f"{lock_path}: holds something other than a lamic pid, so it is not lamic's run lock; remove it")
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         for folder in (paths.runs, paths.reports):
@@ -296,7 +361,59 @@ def locked(paths: Paths):
                             pass
         yield
     finally:
-        os.close(fd)
+        try:
+            _tidy(paths, created)
+        finally:
+            os.close(fd)
+
+
+def _acquire(paths: Paths) -> int:
+    """Open and flock runs/<run>/.lock, creating the folder; the locked descriptor."""
+    lock_path = paths.runs / ".lock"
+    for _ in range(100):  # another process may remove an empty run's lock in between (_tidy)
+        try:
+            paths.runs.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise LamicError(f"{paths.runs}: cannot create the run folder: {err.strerror or err}") from None
+        try:
+            fd = _open_lock(lock_path)
+        except FileNotFoundError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise LamicError(f"{paths.runs}: in use by lamic process {holder}; wait for it to finish") from None
+        except OSError as err:
+            os.close(fd)
+            raise LamicError(f"{lock_path}: cannot lock the run: {err.strerror or err}") from None
+        try:
+            current = os.stat(lock_path, follow_symlinks=False).st_ino
+        except FileNotFoundError:
+            current = None
+        if current != os.fstat(fd).st_ino:  # removed (or replaced) before we locked it
+            os.close(fd)
+            continue
+        held = os.pread(fd, 64, 0).strip()
+        if held and not held.isdigit():
+            os.close(fd)
+            raise LamicError(f"{lock_path}: holds something other than a lamic pid, so it is not lamic's run lock; remove it")
+        return fd
+    raise LamicError(f"{lock_path}: the run lock keeps being removed by another process; try again")
+
+
+def _tidy(paths: Paths, created: list[Path]) -> None:
+    """Remove the lock of a run folder that holds nothing else, and the empty folders this
+    command created (call holding the lock)."""
+    try:
+        if {p.name for p in paths.runs.iterdir()} != {".lock"}:
+            return
+        (paths.runs / ".lock").unlink()
+        for folder in created:
+            folder.rmdir()  # only if empty
+    except OSError:
+        pass
 
 
 def _open_lock(lock_path: Path) -> int:
@@ -307,6 +424,8 @@ def _open_lock(lock_path: Path) -> int:
 
     try:
         fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    except FileNotFoundError:  # the run folder was removed meanwhile: the caller tries again
+        raise
     except OSError as err:
         try:
             mode = os.lstat(lock_path).st_mode
@@ -394,14 +513,36 @@ def execute(
             inputs=recorded,
             seed=config.run.seed,
             datasets=result.datasets,
-            attrs=result.attrs,
+            attrs={**result.attrs, **code_attrs(stage)},
             files=files,  # relative to reports/<run>/: they belong to the run, not to its name
             run=paths.name,
         )
         for rel, data in result.files.items():
             publication.file(paths.reports / rel, data)
+        for name, data in _run_records(config).items():
+            publication.file(paths.runs / name, data)
         publication.commit()
     return out, result
+
+
+def _run_records(config: Config) -> dict[str, bytes]:
+    """runs/<run>/provenance.json and config.yaml as of this command (pipeline.provenance): the
+    config, overrides and every external file the run's stages read, with its sha256."""
+    import yaml
+
+    from pipeline import provenance
+
+    files = {}
+    for stage in pipeline_for(config).values():
+        for key, path in input_files(stage, config).items():
+            files[key] = {"path": str(path), "sha256": _file_hash(path)}
+    record = provenance.run_record(config, files)
+    header = f"# The resolved config of run {config.run.name}, from {config.source}"
+    header += "".join(f"\n#   --set {item}" for item in config.overrides) + "\n"
+    return {
+        "provenance.json": (json.dumps(record, indent=2, sort_keys=True) + "\n").encode(),
+        "config.yaml": (header + yaml.safe_dump(record["resolved"], sort_keys=False)).encode(),
+    }
 
 
 def _stage_key(name: str) -> int:

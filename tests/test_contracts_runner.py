@@ -396,7 +396,7 @@ def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
     write_artifact(
         paths.output(stage), stage="demos", config=section_dump(cfg, stage.sections),
         inputs={str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest(), **_model_input(cfg)}, seed=cfg.run.seed,
-        datasets={"t": artifacts.Data([0.0, 1.0], "s")},
+        datasets={"t": artifacts.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage),
     )
     assert runner.stage_status(stage, cfg, paths, {}) == runner.Status("demos", "fresh", "", Artifact(paths.output(stage), "demos").attrs["content_sha256"])
     csv.write_text("t,q\n0,1\n")
@@ -414,7 +414,7 @@ def test_a_section_whose_keys_changed_names_the_keys_added_and_removed(tmp_path)
     stage = runner.pipeline_for(synthetic)["demos"]
     paths = runner.Paths(tmp_path, "arm")
     write_artifact(paths.output(stage), stage="demos", config=section_dump(synthetic, stage.sections), inputs=_model_input(synthetic),
-                   seed=0, datasets={"t": artifacts.Data([0.0, 1.0], "s")})
+                   seed=0, datasets={"t": artifacts.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage))
     assert runner.stage_status(stage, synthetic, paths, {}).fresh
     recorded = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]", "demos={kind: file, path: d.csv, dt: 0.02}"])
     status = runner.stage_status(stage, recorded, paths, {})
@@ -486,7 +486,7 @@ def test_a_recorded_companion_the_config_no_longer_names_makes_the_report_stale(
     path = run_file(work, "report")
     art = Artifact(path, "report")
     write_artifact(path, stage="report", config=art.config, inputs={**art.inputs, "companion:ghost": "0" * 64},
-                   seed=0, datasets={}, files=art.files)
+                   seed=0, datasets={}, files=art.files, attrs={"code": art.attrs["code"]})
     assert states(work, cfg)["report"] == ("stale", "its companion runs changed")
 
 

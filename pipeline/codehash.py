@@ -1,0 +1,167 @@
+"""The code a stage runs, as hashes of its parsed modules: the freshness of code (issue 15).
+
+A stage runs its module (pipeline/stages/<module>.py) and every lamic module that module imports,
+transitively: at the top, inside functions (the lazy imports of a fast start) and through the
+packages that hold them (importing pipeline.core.fields runs pipeline/core/__init__.py too).
+Imports under ``if TYPE_CHECKING:`` never run and do not count.
+
+Each module's hash is taken over its syntax tree with the docstrings removed (``ast.dump`` leaves
+out line numbers and columns), so a comment, a docstring, blank lines or a reformatting change
+nothing, while any change to what the code does changes the hash. This is the rule DVC and
+Snakemake apply to a step's code, made blind to what cannot change a result.
+
+Parsing the ~50 files takes 0.15 s, half of `lamic status`'s budget, so each file's result is kept
+in pipeline/__pycache__/lamic-code.json under the sha256 of its bytes (content, never a time,
+decides), written atomically; where that folder cannot be written, nothing is cached.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import json
+import os
+from pathlib import Path
+
+PACKAGE = "pipeline"
+# The folder that holds the `pipeline` package; tests point it at an edited copy of the code.
+ROOT = Path(__file__).resolve().parent.parent
+MAX_ENTRIES = 1000  # cached file versions before the unused ones are dropped
+
+
+def stage_code(module: str, root: Path | None = None) -> dict[str, str]:
+    """The code stage module ``pipeline.stages.<module>`` runs: {file relative to the root, e.g.
+    "pipeline/core/fields.py": sha256 of its docstring-free syntax tree}, sorted by file."""
+    root = ROOT if root is None else root
+    cache = _Cache(root / PACKAGE / "__pycache__" / "lamic-code.json")
+    seen: dict[str, str] = {}
+    todo = [f"{PACKAGE}.stages.{module}"]
+    while todo:
+        name = todo.pop()
+        for dotted in _with_packages(name):
+            path = _module_file(root, dotted)
+            rel = path.relative_to(root).as_posix() if path else None
+            if rel is None or rel in seen:
+                continue
+            digest, imports = cache.parsed(path)
+            seen[rel] = digest
+            todo += [m for m in imports if m == PACKAGE or m.startswith(PACKAGE + ".")]
+    cache.save()
+    return dict(sorted(seen.items()))
+
+
+def changed(recorded: dict[str, str], current: dict[str, str]) -> list[str]:
+    """The files whose code differs between two ``stage_code`` maps (added, removed or edited)."""
+    return sorted(f for f in set(recorded) | set(current) if recorded.get(f) != current.get(f))
+
+
+def _with_packages(dotted: str) -> list[str]:
+    """A module and the packages above it: importing a.b.c runs a, a.b and a.b.c."""
+    parts = dotted.split(".")
+    return [".".join(parts[: i + 1]) for i in range(len(parts))]
+
+
+def _module_file(root: Path, dotted: str) -> Path | None:
+    """The source file of a lamic module or package, or None if there is none (a name imported
+    from a module, such as pipeline.config.Config, is not a module)."""
+    base = root.joinpath(*dotted.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+class _Cache:
+    """Each file's (code hash, imports) by the sha256 of its bytes, in one JSON file."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.dirty = False
+        self.used: set[str] = set()
+        try:
+            self.entries = json.loads(path.read_text())
+            if not isinstance(self.entries, dict):
+                self.entries = {}
+        except (OSError, ValueError):
+            self.entries = {}
+
+    def parsed(self, path: Path) -> tuple[str, list[str]]:
+        source = path.read_bytes()
+        key = hashlib.sha256(source).hexdigest()
+        self.used.add(key)
+        entry = self.entries.get(key)
+        if not (isinstance(entry, list) and len(entry) == 2):
+            entry = list(_parse(source, path))
+            self.entries[key] = entry
+            self.dirty = True
+        return entry[0], entry[1]
+
+    def save(self) -> None:
+        if not self.dirty:
+            return
+        if len(self.entries) > MAX_ENTRIES:  # old versions of edited files: keep what is in use
+            self.entries = {k: v for k, v in self.entries.items() if k in self.used}
+        tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
+        try:
+            self.path.parent.mkdir(exist_ok=True)
+            tmp.write_text(json.dumps(self.entries))
+            os.replace(tmp, self.path)
+        except OSError:  # a read-only install: parse again next time
+            tmp.unlink(missing_ok=True)
+
+
+def _parse(source: bytes, path: Path) -> tuple[str, list[str]]:
+    """A file's code hash and the modules it imports."""
+    tree = ast.parse(source, filename=str(path))
+    imports = _imports(tree, _package_of(path))
+    _strip_docstrings(tree)
+    return hashlib.sha256(ast.dump(tree).encode()).hexdigest(), imports
+
+
+def _package_of(path: Path) -> str:
+    """The dotted package a file belongs to (for its relative imports), from the folders that hold
+    an __init__.py above it."""
+    parts = []
+    folder = path.parent
+    while (folder / "__init__.py").is_file():
+        parts.append(folder.name)
+        folder = folder.parent
+    return ".".join(reversed(parts))
+
+
+def _imports(tree: ast.Module, package: str) -> list[str]:
+    """Every module an ``import`` or ``from ... import`` may load, outside TYPE_CHECKING blocks;
+    for ``from m import n`` both m and m.n (n may be a submodule)."""
+    skipped = {id(node) for block in ast.walk(tree) if _is_type_checking(block) for node in ast.walk(block)}
+    out = []
+    for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
+        if isinstance(node, ast.Import):
+            out += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join([*anchor, *([base] if base else [])])
+            out.append(base)
+            out += [f"{base}.{alias.name}" for alias in node.names if alias.name != "*"]
+    return out
+
+
+def _is_type_checking(node: ast.AST) -> bool:
+    if not isinstance(node, ast.If):
+        return False
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _strip_docstrings(tree: ast.Module) -> None:
+    """Remove the docstring of the module and of every class and function (they change no result)."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
