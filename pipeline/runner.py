@@ -21,12 +21,12 @@ from __future__ import annotations
 import fcntl
 import json
 import os
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
 import pipeline
-from pipeline import artifacts, codehash
+from pipeline import artifacts, cache, codehash
 from pipeline.artifacts import Artifact
 from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
@@ -461,11 +461,14 @@ def _check_writable(paths: Paths) -> None:
 
 
 def execute(
-    stage: Stage, config: Config, paths: Paths, config_file: str, upstream: dict[str, Status] | None = None
+    stage: Stage, config: Config, paths: Paths, config_file: str, upstream: dict[str, Status] | None = None,
+    *, force: bool = False, use_cache: bool = True,
 ) -> tuple[Path, StageResult]:
     """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``.
 
-    ``upstream`` is the caller's ``statuses`` of this very moment, if it has them.
+    ``upstream`` is the caller's ``statuses`` of this very moment, if it has them. A shared stage
+    whose key (pipeline.cache) is in the stage cache is not computed: its cached result is
+    published into this run; ``force`` computes it anyway, ``use_cache`` False bypasses the cache.
     Returns the artifact's path and the stage's result (for its summary and warnings).
     """
     import numpy as np
@@ -497,8 +500,26 @@ def execute(
         other = paths.output(pipeline_for(config)[status.stage]).name
         inputs[COMPANION + name] = Artifact(Paths(paths.root, name).runs / other, status.stage)
         recorded[COMPANION + name] = status.content
-    rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
-    result: StageResult = stage.run(config, inputs, rng, paths.reports)
+    store = cache.Cache(paths.root) if stage.shared and use_cache else None
+    k = None
+    if store is not None:
+        seed = config.run.seed if stage.stochastic else None
+        k = cache.key(stage, section_dump(config, stage.sections), seed, recorded, codehash.stage_code(stage.module))
+    with store.computing(k) if store is not None else nullcontext():
+        hit = store.lookup(k, stage.name) if store is not None and not force else None
+        if hit is not None:
+            result = store.materialized(hit, stage.name)
+        else:
+            rng = np.random.default_rng([config.run.seed, _stage_key(stage.name)])
+            result = stage.run(config, inputs, rng, paths.reports)
+        out = _publish(stage, config, paths, recorded, result)
+        if store is not None and hit is None:
+            store.store(k, stage.name, out, {rel: paths.reports / rel for rel in result.files}, paths.name)
+    return out, result
+
+
+def _publish(stage: Stage, config: Config, paths: Paths, recorded: dict[str, str], result: StageResult) -> Path:
+    """Publish a stage's result as its artifact, its report files and the run's records."""
     # The stage's outputs become visible together, and only once its artifact is accepted: the
     # artifact is built and checked first (a refused one writes nothing), then it and the report
     # files it lists are written as temp files, and the commit moves them all into place. Any
@@ -522,7 +543,7 @@ def execute(
         for name, data in _run_records(config).items():
             publication.file(paths.runs / name, data)
         publication.commit()
-    return out, result
+    return out
 
 
 def _run_records(config: Config) -> dict[str, bytes]:

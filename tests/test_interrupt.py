@@ -106,12 +106,14 @@ def test_a_second_run_on_a_busy_run_folder_refuses_and_changes_nothing(finished,
 
 # a config change per stage, so that its new outputs differ from those on disk
 CHANGED = {"evaluate": ["--set", "evaluate.n_samples=51"], "report": ["--set", "report.dpi=100"]}
+RUN_RECORDS = ("config.yaml", "provenance.json")  # rewritten with every stage (pipeline.provenance)
 TOY_FILES = {"evaluate": ["metrics.json"], "report": ["table1.csv", "table1.md", "fig4_toy.png", "fig_scan.png", "report.md", "report.html"]}
 
 
 def outputs(root: Path) -> dict[str, str]:
-    """tree_hashes but for the run lock, which holds the pid of its last holder (a subprocess)."""
-    return {k: v for k, v in tree_hashes(root).items() if not k.endswith("/.lock")}
+    """tree_hashes but for the run lock, which holds the pid of its last holder (a subprocess), and
+    the stage cache's key locks, which exist while a key is computed (pipeline.cache)."""
+    return {k: v for k, v in tree_hashes(root).items() if not k.endswith("/.lock") and "/.cache/locks/" not in k}
 
 
 def published(root: Path) -> dict[str, str]:
@@ -138,7 +140,7 @@ def test_a_stage_interrupted_at_publication_leaves_every_file_as_it_was(finished
         wait_for(marker, proc, 120)
         # held: the artifact and every report file it lists are written as temp files, none published
         staged = temp_files(work)
-        assert staged == sorted([f"runs/toy/{TOY_STAGES[stage]}{TMP_MARK}{proc.pid}"]
+        assert staged == sorted([f"runs/toy/{name}{TMP_MARK}{proc.pid}" for name in (TOY_STAGES[stage], *RUN_RECORDS)]
                                 + [f"reports/toy/{name}{TMP_MARK}{proc.pid}" for name in TOY_FILES[stage]])
         assert published(work) == before
         proc.send_signal(getattr(signal, sig))
@@ -328,9 +330,10 @@ def _renames(monkeypatch, at: int, what: str) -> None:
     monkeypatch.setattr(os, "replace", replace)
 
 
-# (stage, rename number, what happens): evaluate publishes metrics.json then metrics.h5, report its
-# six files then report.h5; the last rename is the artifact's
-MIDWAY = [(stage, at, what) for stage, last in (("evaluate", 2), ("report", 7)) for at in sorted({1, last - 1, last})
+# (stage, rename number, what happens): evaluate publishes metrics.json and the two run records
+# then metrics.h5, report its six files and the run records then report.h5; the last rename is the
+# artifact's
+MIDWAY = [(stage, at, what) for stage, last in (("evaluate", 4), ("report", 9)) for at in sorted({1, last - 1, last})
           for what in ("SIGINT", "fail")]
 
 

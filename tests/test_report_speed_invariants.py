@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from pipeline import verdicts  # noqa: E402
 from pipeline.report import arm, drawing, learning, mic, parallel  # noqa: E402
 
 DPI = 40
@@ -67,14 +68,15 @@ def _calls(offset: float = 0.0, scale: float = 1.0) -> dict[str, parallel.Call]:
     eig = np.sort(rng.normal(scale=30.0, size=(steps, N)), axis=1)
     pushes = {"variance_high": np.geomspace(1e-4, 1e-2, 6), "variance_low": np.geomspace(1e-6, 1e-4, 6),
               "deviation_high": np.geomspace(1e-3, 1e-2, 6), "deviation_low": np.geomspace(1e-4, 1e-3, 6),
-              "share": 0.8, "ratio": 3.2, "spearman": 0.6}
+              "verdicts": [verdicts.judge("minimal intervention (position reading): pushes deviate more", "share of instants", 0.8, ">=", 0.8, 6),
+                           verdicts.judge("minimal intervention (position reading): deviation grows", "Spearman", 0.2, ">=", 0.3, 12)]}
     r = np.geomspace(1e-3, 1e3, 7)
     reading = {key: offset + scale * rng.random(7) for key in ("ratio", "share", "spearman", "spectral_radius")}
     readings = {"full": {**reading, "chosen": 1e-2, "scale": 22.0}, "position": {**reading, "chosen": 1.0, "scale": 9.6}}
     return {
         "fig5": (arm.figure5, (t, x, q, gmm(4), gmm(1 + N), NAMES, DPI)),
         "fused": (arm.fused_joints, (t, q, q.mean(axis=0), q.std(axis=0), lower, upper, NAMES, DPI)),
-        "fig7": (arm.figure7, (t, paths, np.array([0.31, -0.25, 0.73]), 0.05, DPI)),
+        "fig7": (arm.figure7, (t, paths, np.array([0.31, -0.25, 0.73]), 0.05, 0.01, DPI)),
         "joints": (arm.joints_figure, (t, joints, lower, upper, NAMES, DPI)),
         "fig8": (learning.figure8, (rng.lognormal(size=(runs, 40)), np.arange(0, 40, 5), rng.lognormal(size=(runs, 8)), 0.5, DPI)),
         "landscape": (learning.fig_landscape, (gamma, beta, cost, valley, min_distance, saturated, (1260.0, 3.2),

@@ -14,7 +14,7 @@ from pipeline.report.drawing import png, tight_layout  # noqa: E402
 
 
 def _ellipse(ax, mean: np.ndarray, cov: np.ndarray, **style) -> None:
-    """The 1-sigma contour of a 2-D Gaussian."""
+    """The 1σ contour of a 2-D Gaussian."""
     values, vectors = np.linalg.eigh(cov)
     angle = np.degrees(np.arctan2(vectors[1, 1], vectors[0, 1]))
     width, height = 2 * np.sqrt(np.maximum(values[::-1], 0.0))
@@ -56,7 +56,7 @@ def figure5(
         ax.set_xlabel("t (s)")
     axes[0, 0].set_title("Cartesian GMM")
     axes[1, 0].set_title("Joint GMM")
-    fig.suptitle("GMM of the demonstrations (gray) with 1-sigma components (red), cf. paper Figure 5")
+    fig.suptitle("GMM of the demonstrations (gray) with 1σ components (red), cf. paper Figure 5")
     tight_layout(fig)
     return png(fig)
 
@@ -137,47 +137,70 @@ def _sphere(ax, centre: np.ndarray, radius: float) -> None:
     )
 
 
+def _paths_3d(ax, paths: dict[str, tuple[np.ndarray, dict]], obstacle: np.ndarray, safety: float) -> None:
+    """The paths in 3-D around the obstacle and its safety sphere, at equal ranges and aspect so
+    that the sphere looks round."""
+    for x, style in paths.values():
+        ax.plot(x[:, 0], x[:, 1], x[:, 2], **style)
+    ax.scatter(*obstacle, color="k", s=30)
+    _sphere(ax, obstacle, safety)
+    every = np.concatenate([x for x, _ in paths.values()])
+    middle = 0.5 * (every.min(axis=0) + every.max(axis=0))
+    half = 0.5 * np.max(every.max(axis=0) - every.min(axis=0))
+    for i, axis in enumerate("xyz"):
+        getattr(ax, f"set_{axis}lim")(middle[i] - half, middle[i] + half)
+        getattr(ax, f"set_{axis}label")(f"{axis} (m)")
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_title("hand paths, with the obstacle's safety sphere", fontsize=10)
+
+
+def _distances(ax, t, paths: dict[str, tuple[np.ndarray, dict]], obstacle: np.ndarray, safety: float, margin: float) -> list:
+    """Each path's distance to the obstacle over time, its closest approach marked and stated in
+    its label (the metric's min |x - o| over the same samples), with the safety radius r and the
+    clearance r + m that learn-hyper's cost asks for labelled on their lines; returns the curves."""
+    lines = []
+    for label, (x, style) in paths.items():
+        d = 1e3 * np.linalg.norm(x - obstacle, axis=1)
+        k = int(np.argmin(d))
+        (line,) = ax.plot(t, d, label=f"{label}; closest {d[k]:.1f} mm", **style)
+        ax.plot(t[k], d[k], marker="o", ms=5, color=line.get_color(), zorder=line.get_zorder())
+        lines.append(line)
+    ax.axhspan(0.0, 1e3 * safety, color="tab:red", alpha=0.07, lw=0)
+    # labelled at the right end, where the hand has left the obstacle for the goal
+    for level, text, dashes in ((safety, "safety radius r", "-"), (safety + margin, "r + m, learn-hyper's clearance", ":")):
+        ax.axhline(1e3 * level, color="k", lw=1.0, ls=dashes)
+        ax.text(0.99, 1e3 * level, f"{text} = {1e3 * level:g} mm", transform=ax.get_yaxis_transform(), ha="right", va="bottom", fontsize=8)
+    ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("distance of the hand to the obstacle (mm)")
+    ax.set_title("distance to the obstacle (shaded: inside r; the claim needs the executed closest ≥ r)", fontsize=10)
+    ax.grid(alpha=0.3)
+    return lines
+
+
 def figure7(
-    t: np.ndarray, paths: dict[str, tuple[np.ndarray, dict]], obstacle: np.ndarray, safety: float, dpi: int
+    t: np.ndarray, paths: dict[str, tuple[np.ndarray, dict]], obstacle: np.ndarray, safety: float, margin: float, dpi: int
 ) -> bytes:
-    """Cartesian paths in 3-D and per axis with the obstacle and its safety sphere (paper Figure 7).
+    """Cartesian paths in 3-D with the obstacle's safety sphere, and each path's distance to the
+    obstacle over time against the safety radius (paper Figure 7). One legend, below the axes.
 
     Parameters
     ----------
     t : ndarray, shape (K,)
     paths : dict of label -> (x of shape (K, 3), matplotlib line style)
+        Drawn in this order; give overlapping curves distinct widths, dashes and zorders.
     obstacle : ndarray, shape (3,)
-    safety : float
-        m.
+    safety, margin : float
+        The safety radius r and learn-hyper's margin m, m.
     """
-    fig = plt.figure(figsize=(13, 6), dpi=dpi)
-    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
-    for label, (x, style) in paths.items():
-        ax3.plot(x[:, 0], x[:, 1], x[:, 2], label=label, **style)
-    ax3.scatter(*obstacle, color="k", s=30, label="obstacle")
-    _sphere(ax3, obstacle, safety)
-    ax3.set_xlabel("x (m)")
-    ax3.set_ylabel("y (m)")
-    ax3.set_zlabel("z (m)")
-    every = np.concatenate([x for x, _ in paths.values()])
-    middle = 0.5 * (every.min(axis=0) + every.max(axis=0))
-    half = 0.5 * np.max(every.max(axis=0) - every.min(axis=0))
-    ax3.set_xlim(middle[0] - half, middle[0] + half)
-    ax3.set_ylim(middle[1] - half, middle[1] + half)
-    ax3.set_zlim(middle[2] - half, middle[2] + half)
-    ax3.set_box_aspect((1, 1, 1))  # equal ranges and aspect: the safety sphere looks round
-    ax3.legend(loc="upper left", fontsize=8)
-    for i in range(3):
-        ax = fig.add_subplot(3, 2, 2 * i + 2)
-        for label, (x, style) in paths.items():
-            ax.plot(t, x[:, i], **style)
-        ax.axhspan(obstacle[i] - safety, obstacle[i] + safety, color="k", alpha=0.08)
-        ax.axhline(obstacle[i], color="k", lw=0.8, ls=":")
-        ax.set_ylabel(f"{'xyz'[i]} (m)")
-        ax.grid(alpha=0.3)
-    ax.set_xlabel("t (s)")
-    fig.suptitle("End-effector paths with and without the obstacle (shaded: the safety band per axis), cf. paper Figure 7")
-    tight_layout(fig)
+    height = 7.0
+    fig = plt.figure(figsize=(13, height), dpi=dpi)
+    _paths_3d(fig.add_subplot(1, 2, 1, projection="3d"), paths, obstacle, safety)
+    lines = _distances(fig.add_subplot(1, 2, 2), t, paths, obstacle, safety, margin)
+    fig.legend(handles=lines, loc="lower center", ncol=1, fontsize=8, frameon=False)
+    fig.suptitle("End-effector paths with and without the obstacle, cf. paper Figure 7")
+    # room below the axes for the legend: about 0.2 in per row at 8 pt, and a margin
+    tight_layout(fig, rect=(0, 0.2 * (1 + len(lines)) / height, 1, 1))
     return png(fig)
 
 

@@ -12,9 +12,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
+from matplotlib.ticker import LogFormatter  # noqa: E402
 from numpy.lib.stride_tricks import sliding_window_view  # noqa: E402
 
 from pipeline.report.drawing import png, tight_layout  # noqa: E402
+
+
+class PlainLog(LogFormatter):
+    """The log-axis ticks LogFormatter labels, in plain numbers: "0.2" and "4", not "2e-01" and
+    "4 × 10⁰" (with matplotlib's minus sign, as on the linear axes)."""
+
+    def __call__(self, x, pos=None):
+        return f"{x:g}".replace("-", "\N{MINUS SIGN}") if super().__call__(x, pos) else ""
 
 
 def fig_landscape(
@@ -31,7 +40,7 @@ def fig_landscape(
     margin: float,
     dpi: int,
 ) -> bytes:
-    """Contours of the cost over log gamma x log beta at the paper's obstacle.
+    """Contours of the cost over log γ x log β at the paper's obstacle.
 
     Parameters
     ----------
@@ -91,8 +100,8 @@ def fig_landscape(
     ax.set_yscale("log")
     ax.set_xlim(gamma[0], gamma[-1])
     ax.set_ylim(beta[0], beta[-1])
-    ax.set_xlabel("gamma (s)")
-    ax.set_ylabel("beta (1/rad)")
+    ax.set_xlabel("γ (s)")
+    ax.set_ylabel("β (1/rad)")
     legend = ax.legend(handles, labels, fontsize=8, loc="upper right", framealpha=0.85)
     legend.get_frame().set_facecolor("0.85")
     ax.set_title(f"Cost landscape at the paper's obstacle ({len(gamma)} x {len(beta)} grid)")
@@ -121,17 +130,15 @@ def figure8(
     optimum_cost : float or None
         The landscape's optimum cost (attr optimum_cost).
     """
-    fig, (ax, ax_trials) = plt.subplots(2, 1, figsize=(8.5, 7.0), dpi=dpi, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
+    fig, (ax, ax_trials) = plt.subplots(2, 1, figsize=(10.5, 7.0), dpi=dpi, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     for r, curve in enumerate(probe_cost):
         ax.plot(probe_trial, curve, lw=0.9, alpha=0.6, marker=".", ms=3, label=f"run {r}" if len(probe_cost) <= 10 else None)
     ax.plot(probe_trial, np.median(probe_cost, axis=0), color="k", lw=2.2, label="median over runs")
     if optimum_cost is not None and np.isfinite(optimum_cost):
         ax.axhline(optimum_cost, color="gold", lw=1.6, label=f"landscape optimum c* = {optimum_cost:.3g}")
         ax.axhline(1.1 * optimum_cost, color="gold", lw=1.0, ls="--", label="valley edge 1.1 c*")
-    ax.set_yscale("log")
     ax.set_ylabel("greedy cost at the paper's obstacle")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)  # beside the curves, not on them
     ax.set_title("CrKR learning curves, cf. paper Figure 8")
     n = trial_cost.shape[1]
     trials = np.arange(n)
@@ -143,11 +150,14 @@ def figure8(
         # the median of the last ``window`` trials (of all trials so far, for the first ones)
         head = [np.median(pooled[: k + 1]) for k in range(window - 1)]
         moving = np.concatenate([head, np.median(sliding_window_view(pooled, window), axis=1)])
-        ax_trials.plot(trials, moving, color="0.2", lw=1.4, label=f"moving median of {window} (median over runs)")
-        ax_trials.legend(fontsize=7)
-    ax_trials.set_yscale("log")
+        ax_trials.plot(trials, moving, color="0.2", lw=1.4, label=f"moving median\nof {window} trials\n(median over runs)")
+        ax_trials.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax_trials.set_xlabel("trial")
     ax_trials.set_ylabel("exploring trial cost\n(random obstacle)")
-    ax_trials.grid(alpha=0.3, which="both")
+    for a in (ax, ax_trials):
+        a.set_yscale("log")
+        a.yaxis.set_major_formatter(PlainLog())
+        a.yaxis.set_minor_formatter(PlainLog(labelOnlyBase=False))
+        a.grid(alpha=0.3, which="both")
     tight_layout(fig)
     return png(fig)

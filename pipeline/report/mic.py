@@ -3,6 +3,8 @@ and the verdict statistics against R for both readings. Each function returns PN
 
 from __future__ import annotations
 
+import json
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -11,26 +13,71 @@ import numpy as np  # noqa: E402
 
 from pipeline import verdicts  # noqa: E402
 from pipeline.report.drawing import png, tight_layout  # noqa: E402
+from pipeline.report.learning import PlainLog  # noqa: E402
 
 NEGATIVE_DIAGONAL = (
-    "A diagonal entry of −K_q or −K_q̇ can be negative in a stable loop: the blocks are not symmetric, and a joint's own "
-    "gain can be outweighed by its coupling to other joints and velocities; the band, λ of the symmetric part, says "
-    "whether the gain resists every displacement."
+    "Why a diagonal entry can be negative: the LQT feedback gain K_q is not symmetric, so a negative entry is coupling "
+    "between joints, not instability; the eigenvalues of its symmetric part (right) say whether it is a spring (all > 0)."
 )
 READING_STYLE = {"full": dict(color="tab:purple", marker="s"), "position": dict(color="tab:green", marker="o")}
+OPERATORS = {">=": "≥", "<=": "≤", ">": ">", "<": "<", "==": "="}
 
 
-def _impedance_panel(ax, t, diagonal, eigenvalues, names, symbol: str, unit: str) -> None:
+def _impedance_scale(ax, *values: np.ndarray) -> None:
+    """Symmetric log, with the zero line, where the values change sign; log where they are
+    positive and span more than a decade; else linear, so that a narrow band is not flattened."""
+    every = np.concatenate([np.ravel(v) for v in values])
+    if every.min() <= 0:
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.axhline(0.0, color="k", lw=0.6)
+    elif every.max() > 10 * every.min():
+        ax.set_yscale("log")
+    else:
+        return
+    ax.yaxis.set_major_formatter(PlainLog())
+    ax.yaxis.set_minor_formatter(PlainLog(labelOnlyBase=False))
+
+
+def _diagonal_panel(ax, t, diagonal, names, symbol: str, unit: str, what: str) -> None:
     for j in range(diagonal.shape[1]):
-        ax.plot(t, diagonal[:, j], lw=1.0, label=names[j])
-    ax.fill_between(t, eigenvalues[:, 0], eigenvalues[:, -1], color="0.5", alpha=0.25, lw=0,
-                    label=f"λ of sym({symbol}): min … max")
-    ax.plot(t, eigenvalues[:, 0], color="k", lw=0.8, ls=":")
-    ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_yscale("symlog", linthresh=1.0)
-    ax.set_xlabel("t (s)")
+        ax.plot(t, diagonal[:, j], lw=1.1, label=names[j])
     ax.set_ylabel(f"{symbol} ({unit})")
+    ax.set_title(f"{what}: diagonal entries of {symbol} per joint ({int(np.sum(diagonal < 0))} of {diagonal.size} negative)", fontsize=9)
+
+
+def _eigenvalue_panel(ax, t, eigenvalues, symbol: str, what: str) -> None:
+    """Every eigenvalue of the symmetric part thin, the smallest (the one that decides) bold."""
+    ax.plot(t, eigenvalues[:, 1:], color="0.55", lw=0.8)
+    ax.plot(t, eigenvalues[:, 0], color="k", lw=1.8)
+    soft = int(np.sum(eigenvalues[:, 0] <= 0))
+    spring = "a spring at every step" if soft == 0 else f"no spring at {soft} of {t.shape[0]} steps"
+    ax.set_title(f"{what}: eigenvalues λ of sym({symbol}) (bold: the smallest), {spring}", fontsize=9)
+
+
+def _push_panel(ax, pushes: dict) -> None:
+    """The pushes' deviations against the variance along them, with the verdict rows' statistics."""
+    ax.scatter(pushes["variance_high"], pushes["deviation_high"], color="tab:red", s=18, label="along the largest-variance eigenvector")
+    ax.scatter(pushes["variance_low"], pushes["deviation_low"], color="tab:blue", s=18, label="along the smallest-variance eigenvector")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("variance along the push, vᵀ Σ_qq v (rad²)")
+    ax.set_ylabel("mean deviation |δq| over the window (rad)")
+    ax.set_title("\n".join(f"{v.statistic}: {v.value:.3g} ({OPERATORS[v.op]} {v.threshold:g}) → {v.verdict}" for v in pushes["verdicts"]),
+                 fontsize=8)
+    ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3, which="both")
+
+
+def _radius_panel(ax, t, spectral_radius) -> None:
+    above = spectral_radius > verdicts.SPECTRAL_RADIUS
+    ax.plot(t, spectral_radius, color="tab:blue", lw=1.2, label="ρ(A + B K_t)")
+    ax.scatter(t[above], spectral_radius[above], color="tab:red", s=8, zorder=3, label=f"above 1: {int(above.sum())} of {t.shape[0]} steps")
+    ax.axhline(1.0, color="k", ls="--", lw=0.9)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("spectral radius ρ")
+    ax.set_title(f"closed loop per step: max ρ = {spectral_radius.max():.4f} (stable: ≤ 1)", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
 
 
 def gains_figure(
@@ -47,7 +94,8 @@ def gains_figure(
     names: list[str],
     dpi: int,
 ) -> bytes:
-    """One reading's impedance over time, its closed loop's spectral radius and its push experiment.
+    """One reading's impedance over time (stiffness and damping, each as its diagonal beside the
+    eigenvalues of its symmetric part), its closed loop's spectral radius and its push experiment.
 
     Parameters
     ----------
@@ -66,52 +114,35 @@ def gains_figure(
     pushes : dict
         ``variance_high``, ``variance_low`` (P,) rad^2, the variance along each push;
         ``deviation_high``, ``deviation_low`` (P,) rad, mean deviation over the window;
-        ``share``, ``ratio``, ``spearman`` (floats), the direction and time statistics.
+        ``verdicts``: the reading's minimal-intervention rows (pipeline.verdicts.Verdict), whose
+        statistics the panel prints.
     r_ratio : float
         R / (median(Q) dt^2).
     names : list of str
         Joint names.
     """
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8), dpi=dpi)
-    (ax_k, ax_d), (ax_rho, ax_push) = axes
-    _impedance_panel(ax_k, t, stiffness, stiffness_eigenvalues, names, "−K_q", "1/s²")
-    ax_k.set_title("stiffness: diagonal per joint, band of eigenvalues")
-    twin = ax_k.twinx()
-    twin.plot(t, variance, color="k", ls="--", lw=1.1, label="tr Σ_qq")
+    fig, axes = plt.subplots(3, 2, figsize=(13, 11), dpi=dpi)
+    impedances = (("stiffness", "−K_q", "1/s²", stiffness, stiffness_eigenvalues),
+                  ("damping", "−K_q̇", "1/s", damping, damping_eigenvalues))
+    for (ax_diagonal, ax_eigen), (what, symbol, unit, diagonal, eigenvalues) in zip(axes, impedances):
+        ax_eigen.sharey(ax_diagonal)  # one scale per row: the two read against each other
+        _diagonal_panel(ax_diagonal, t, diagonal, names, symbol, unit, what)
+        _eigenvalue_panel(ax_eigen, t, eigenvalues, symbol, what)
+        _impedance_scale(ax_diagonal, diagonal, eigenvalues)
+        for ax in (ax_diagonal, ax_eigen):
+            ax.set_xlabel("t (s)")
+            ax.grid(alpha=0.3, which="both")
+    # minimal intervention: the stiffness falls where the demonstrations vary
+    twin = axes[0, 1].twinx()
+    twin.plot(t, variance, color="tab:orange", ls="--", lw=1.2)
     twin.set_yscale("log")
-    twin.set_ylabel("tr Σ_qq (rad²)")
-    handles, labels = ax_k.get_legend_handles_labels()
-    extra = twin.get_legend_handles_labels()
-    ax_k.legend(handles + extra[0], labels + extra[1], fontsize=7, ncol=2, loc="lower left")
-    _impedance_panel(ax_d, t, damping, damping_eigenvalues, names, "−K_q̇", "1/s")
-    ax_d.set_title("damping: diagonal per joint, band of eigenvalues")
-
-    above = spectral_radius > 1.0 + 1e-9
-    ax_rho.plot(t, spectral_radius, color="tab:blue", lw=1.2, label="ρ(A + B K_t)")
-    ax_rho.scatter(t[above], spectral_radius[above], color="tab:red", s=8, zorder=3, label=f"above 1: {int(above.sum())} of {t.shape[0]} steps")
-    ax_rho.axhline(1.0, color="k", ls="--", lw=0.9)
-    ax_rho.set_xlabel("t (s)")
-    ax_rho.set_ylabel("spectral radius ρ")
-    ax_rho.set_title(f"closed loop per step: max ρ = {spectral_radius.max():.4f}")
-    ax_rho.legend(fontsize=8)
-    ax_rho.grid(alpha=0.3)
-
-    ax_push.scatter(pushes["variance_high"], pushes["deviation_high"], color="tab:red", s=18, label="along the largest-variance eigenvector")
-    ax_push.scatter(pushes["variance_low"], pushes["deviation_low"], color="tab:blue", s=18, label="along the smallest-variance eigenvector")
-    ax_push.set_xscale("log")
-    ax_push.set_yscale("log")
-    ax_push.set_xlabel("variance along the push, vᵀ Σ_qq v (rad²)")
-    ax_push.set_ylabel("mean deviation |δq| over the window (rad)")
-    ax_push.set_title(
-        f"pushes: high > low at {pushes['share']:.0%} of instants, median ratio {pushes['ratio']:.3g}, "
-        f"Spearman ρ {pushes['spearman']:+.2f}",
-        fontsize=9,
-    )
-    ax_push.legend(fontsize=8, loc="upper left")
-    ax_push.grid(alpha=0.3, which="both")
+    twin.set_ylabel("tr Σ_qq (rad², dashed orange)")
+    _radius_panel(axes[2, 0], t, spectral_radius)
+    _push_panel(axes[2, 1], pushes)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, 0.965), ncol=len(names), fontsize=8, frameon=False)
     fig.suptitle(f"Minimal intervention control, {reading} reading: R / (median(Q)·Δt²) = {r_ratio:.2g}")
-    fig.text(0.5, 0.01, NEGATIVE_DIAGONAL, ha="center", fontsize=8, wrap=True)
-    tight_layout(fig, rect=(0, 0.04, 1, 0.97))
+    fig.text(0.5, 0.01, NEGATIVE_DIAGONAL, ha="center", fontsize=8)
+    tight_layout(fig, rect=(0, 0.025, 1, 0.945))
     return png(fig)
 
 
@@ -171,6 +202,7 @@ def figure_calls(control, names: list[str], dpi: int) -> dict[str, tuple]:
     steps, n = t.shape[0], len(names)
     variance = control.array("variance", (steps,))
     pushes_shared = {k: control.array(f"pushes/{k}", (None,)) for k in ("variance_high", "variance_low")}
+    rows = [verdicts.from_json(row) for row in json.loads(control.attrs["verdicts"])]
     out = {}
     readings = {}
     for reading in ("full", "position"):
@@ -179,9 +211,7 @@ def figure_calls(control, names: list[str], dpi: int) -> dict[str, tuple]:
             **pushes_shared,
             "deviation_high": control.array(f"{reading}/pushes/deviation_high", (None,)),
             "deviation_low": control.array(f"{reading}/pushes/deviation_low", (None,)),
-            "share": float(control.attrs[f"{reading}_push_share"]),
-            "ratio": float(control.attrs[f"{reading}_push_median_ratio"]),
-            "spearman": float(control.attrs[f"{reading}_push_spearman"]),
+            "verdicts": [row for row in rows if row.claim.startswith(f"minimal intervention ({reading} reading)")],
         }
         out[f"gains_{reading}.png"] = (gains_figure, (
             t, reading, arr["stiffness"], arr["stiffness_eigenvalues"], arr["damping"], arr["damping_eigenvalues"],

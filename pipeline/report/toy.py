@@ -21,7 +21,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
-from pipeline.report.paper import TABLE1  # noqa: E402
+from pipeline.report.paper import TABLE1, field_parameters  # noqa: E402
 from pipeline.stages.evaluate import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, together_sentence  # noqa: E402
 from pipeline.verdicts import HEADER, HOLDS, Verdict  # noqa: E402
 
@@ -343,24 +343,19 @@ def figure4(
     """
     fields = fields or {}
 
-    def params(name: str) -> str:
-        p = fields.get(name) or {}
-        if name == "khatib" and p:
-            return f" (eta = {p['eta']:g} m^4, rho0 = {p['rho0']:g} m)"
-        if name == "fajen" and p:
-            cut = ", cut at phi >= pi/2" if p.get("cutoff") else ""
-            return f" (gamma = {p['gamma']:g} s, beta = {p['beta']:.4g} /rad{cut})"
-        return ""
+    def label(title: str, name: str) -> str:
+        return f"{title} ({field_parameters(fields[name])})" if fields.get(name) else title
 
     styles = {
         "none": dict(color="0.5", ls=":", label="DMP without obstacle"),
-        "khatib": dict(color="tab:red", ls="-", label="Khatib field" + params("khatib")),
-        "fajen": dict(color="tab:green", ls="-", label="Fajen field" + params("fajen")),
+        "khatib": dict(color="tab:red", ls="-", label=label("Khatib field", "khatib")),
+        "fajen": dict(color="tab:green", ls="-", label=label("Fajen field", "fajen")),
     }
-    fig, ax = plt.subplots(figsize=(7.5, 4.3), dpi=dpi)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=dpi)
     ax.plot(demo[:, 0], demo[:, 1], color="tab:blue", lw=2.5, label="demonstration")
     for name, path in paths.items():
         ax.plot(path[:, 0], path[:, 1], lw=1.8, **styles[name])
+
     def point(p) -> str:
         return "(" + ", ".join(f"{c:.4g}" for c in np.round(p, 9) + 0.0) + ")"
 
@@ -372,7 +367,8 @@ def figure4(
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=7)
     ax.set_title("Toy example: obstacle avoidance with two potential fields")
-    fig.tight_layout()
+    # below the axes, so that it covers no path whatever the set-up
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     return _png(fig)

@@ -57,6 +57,7 @@ TOY = (
         reads="demos.h5, cdmp.h5, metrics.h5, scan.h5, the report section and the metrics.h5 of each report.setups run",
         writes="reports/<run>/report.md, report.html, table1.csv, table1.md, fig4_toy.png, fig_scan.png",
         companion_input="evaluate",
+        shared=False,
     ),
 )
 
@@ -134,6 +135,7 @@ ARM = (
         writes="reports/<run>/report.md, report.html, fig5_gmm.png, fused_joints.png, fig7_cartesian.png, "
         "fig8_learning.png, joints.png, gains.png",
         companion_input="evaluate",
+        shared=False,
     ),
 )
 

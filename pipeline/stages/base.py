@@ -60,6 +60,9 @@ class Stage:
         For a stage that also reads companion runs (runner.companions: other seeds or set-ups of
         the same experiment), the stage of theirs whose artifact it reads. It gets them in its
         inputs as ``"companion:<run name>"``.
+    shared : bool
+        Whether runs may share its result through the stage cache (pipeline.cache): False for a
+        stage whose output names its run (a report), so equal inputs do not make equal outputs.
     """
 
     name: str
@@ -71,6 +74,7 @@ class Stage:
     reads: str
     writes: str
     companion_input: str | None = None
+    shared: bool = True
 
     def run(self, config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
         fn: StageFn = importlib.import_module(f"pipeline.stages.{self.module}").run

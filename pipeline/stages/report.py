@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline import provenance
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
@@ -78,6 +79,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
 
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
+        *provenance.report_block(config, provenance.files_read(inputs)),
         ("p", f"Toy example (Duan et al. 2020, §4.1) from {config.source}."),
         ("p", f"{toy.across_sentence(setups)} {toy.conclusion(setups, counts)}"),
     ]

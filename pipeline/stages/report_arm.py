@@ -13,19 +13,22 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline import verdicts
+from pipeline import provenance, verdicts
 from pipeline.artifacts import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel
-from pipeline.report.paper import ARM
+from pipeline.report.paper import ARM, field_parameters
 from pipeline.stages.base import COMPANION, StageResult
 
 
 CAPTIONS = {
     "fig5_gmm.png": "Figure 5: GMM of the demonstrations in Cartesian and joint space.",
     "fused_joints.png": "The fused joint trajectory with ±2σ and the joint limits.",
-    "fig7_cartesian.png": "Figure 7: the hand's path with and without the obstacle.",
+    "fig7_cartesian.png": "Figure 7: the hand's paths in 3-D, and each one's distance to the obstacle against the safety radius r "
+                          "(closest approaches in the legend). The learned field is the greedy policy of learn-hyper's median-cost "
+                          "run (the one control tracks when control.track is learned, as shipped); its (γ, β) is the learning "
+                          "table's median-cost row (the Metrics table's learned_gamma and learned_beta are the means over the runs).",
     "fig8_learning.png": "Figure 8: CrKR learning curves, the greedy policy's cost at the paper's obstacle beside the landscape's optimum.",
     "fig_landscape.png": "The cost over (γ, β) at the paper's obstacle, its optimum and 10 % valley, each run's greedy policy and the paper's values.",
     "joints.png": "Each joint with its limits, with and without the obstacle.",
@@ -58,6 +61,38 @@ def _gmm(fit: Artifact, space: str) -> tuple[np.ndarray, np.ndarray]:
     return means, fit.array(f"{space}/covariances", (means.shape[0], d, d))
 
 
+def median_run(crkr: Artifact) -> int:
+    """The learn-hyper run of median greedy cost: the one control tracks (with control.track
+    learned, stages.control.reference_trajectory), Figure 7 draws and the learning table names."""
+    cost = crkr.array("greedy/cost", (None,))
+    return int(np.argsort(cost)[cost.shape[0] // 2])
+
+
+def _cartesian_paths(cdmp: Artifact, crkr: Artifact, tracking: str, executed: np.ndarray) -> dict[str, tuple]:
+    """Figure 7's paths (label -> (x (K, 3), style)). Curves that coincide are told apart by
+    width and order: a thin dashed or dotted one on top of a wide pale one."""
+    k = executed.shape[0]
+    field = cdmp.attrs["field"]
+    configured = field_parameters(cdmp.config["train_cdmp"]["fields"][field])
+    run = median_run(crkr)
+    runs = crkr.array("greedy/cost", (None,)).shape[0]
+    gamma, beta = (float(crkr.array(f"greedy/{key}", (runs,))[run]) for key in ("gamma", "beta"))
+    return {
+        "demonstrated (fused mean)": (cdmp.array("reference/x", (k, 3)), dict(color="tab:blue", lw=4.0, alpha=0.45, zorder=1)),
+        "CDMP without a field": (cdmp.array("rollouts/none/x", (k, 3)), dict(color="0.25", ls=":", lw=1.6, zorder=4)),
+        f"{field.capitalize()} field as configured: {configured}": (
+            cdmp.array(f"rollouts/{field}/x", (k, 3)), dict(color="tab:orange", ls="-.", lw=1.5, zorder=3)),
+        f"learned (γ, β) = {_pair(gamma, beta)}: the greedy policy of learn-hyper run {run} (median cost of {runs}) at this obstacle": (
+            crkr.array("greedy/x", (runs, k, 3))[run], dict(color="tab:green", lw=4.0, alpha=0.5, zorder=2)),
+        tracking: (executed, dict(color="tab:red", ls="--", lw=1.3, zorder=5)),
+    }
+
+
+def _pair(gamma: float, beta: float) -> str:
+    """A learned (γ, β) as the learning table and Figure 7 both write it."""
+    return f"({gamma:.4g}, {beta:.3g})"
+
+
 def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tuple]:
     """Each figure as a call (function, arguments) by file name: every array is read here."""
     demos, fit, fused, cdmp, crkr, control = (
@@ -78,32 +113,22 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
     cov = fused.array("fused/cov", (t.shape[0], 2 * n, 2 * n))
     std = np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2)[:, :n], 0.0))
 
-    field = cdmp.attrs["field"]
     t_roll = cdmp.array("rollouts/none/t", (None,))
     k = t_roll.shape[0]
-    greedy_x = crkr.array("greedy/x", (None, k, 3))
-    runs = greedy_x.shape[0]
-    median = int(np.argsort(crkr.array("greedy/cost", (runs,)))[runs // 2])
-    gamma, beta = crkr.array("greedy/gamma", (runs,))[median], crkr.array("greedy/beta", (runs,))[median]
-    configured = cdmp.config["train_cdmp"]["fields"][field]
-    shown = ", ".join(f"{key} = {value:g}" for key, value in configured.items() if not isinstance(value, bool))
-    cartesian = {
-        "demonstrated (fused)": (cdmp.array("reference/x", (k, 3)), dict(color="tab:blue", lw=2.2)),
-        "CDMP, no obstacle": (cdmp.array("rollouts/none/x", (k, 3)), dict(color="0.5", ls=":", lw=1.4)),
-        f"{field} field, {shown}": (cdmp.array(f"rollouts/{field}/x", (k, 3)), dict(color="tab:orange", lw=1.4)),
-        f"learned (median run), gamma = {gamma:.0f}, beta = {beta:.2f}": (greedy_x[median], dict(color="tab:green", lw=1.4)),
-        "executed by the controller": (control.array("x", (k, 3)), dict(color="tab:red", ls="--", lw=1.2)),
-    }
+    runs = crkr.array("greedy/cost", (None,)).shape[0]
+    field = cdmp.attrs["field"]
+    tracking = f"executed by the controller, tracking {control.attrs['reference_source']}"
     joints = {
         "no obstacle": (cdmp.array("rollouts/none/q", (k, n)), dict(color="0.4", lw=1.2)),
-        f"{field} field": (cdmp.array(f"rollouts/{field}/q", (k, n)), dict(color="tab:orange", lw=1.4)),
-        "executed (learned field)": (control.array("states", (k, 2 * n))[:, :n], dict(color="tab:red", ls="--", lw=1.2)),
+        f"{field.capitalize()} field as configured": (cdmp.array(f"rollouts/{field}/q", (k, n)), dict(color="tab:orange", lw=1.4)),
+        tracking: (control.array("states", (k, 2 * n))[:, :n], dict(color="tab:red", ls="--", lw=1.2)),
     }
     obstacle = np.asarray(config.obstacle.position, dtype=float)
     return {
         "fig5_gmm.png": (arm.figure5, (t, x, q, cart, joint, names, dpi)),
         "fused_joints.png": (arm.fused_joints, (t, q, mean[:, :n], std, lower, upper, names, dpi)),
-        "fig7_cartesian.png": (arm.figure7, (t_roll, cartesian, obstacle, config.obstacle.safety_radius, dpi)),
+        "fig7_cartesian.png": (arm.figure7, (t_roll, _cartesian_paths(cdmp, crkr, tracking, control.array("x", (k, 3))), obstacle,
+                                             config.obstacle.safety_radius, float(crkr.attrs["margin"]), dpi)),
         "fig8_learning.png": (learning.figure8, (
             crkr.array("trials/cost", (runs, None))[:, int(crkr.array("trials/initial", (None,)).sum()) :],
             crkr.array("curves/greedy_trial", (None,)),
@@ -177,13 +202,15 @@ def learning_table(crkr: Artifact, safety: float) -> tuple[list[str], list[list[
     regret = crkr.array("greedy/regret", (None,))
     gamma, beta = crkr.array("greedy/gamma", regret.shape), crkr.array("greedy/beta", regret.shape)
     margins = {k: crkr.array(f"landscape/margin/{k}", (None,)) for k in ("margin", "gamma", "beta", "min_distance")}
+    tracked = median_run(crkr)
     rows = [
         ["grid optimum at the paper's obstacle (γ, β), cost c*", f"({a['landscape_gamma']:.4g}, {a['landscape_beta']:.3g}), {a['optimum_cost']:.4g}"],
         ["its closest approach", f"{1e3 * a['landscape_min_distance']:.1f} mm"],
         ["valley (cost within 10 % of c*): γ, β", f"{a['valley_gamma_min']:.4g} … {a['valley_gamma_max']:.4g}, {a['valley_beta_min']:.3g} … {a['valley_beta_max']:.3g}"],
         ["grid optimum for a margin of " + ", ".join(f"{1e3 * m:g}" for m in margins["margin"]) + " mm",
          "; ".join(f"({g:.4g}, {b:.3g}) at {1e3 * d:.1f} mm" for g, b, d in zip(margins["gamma"], margins["beta"], margins["min_distance"]))],
-        ["each run's greedy (γ, β)", "; ".join(f"({g:.4g}, {b:.3g})" for g, b in zip(gamma, beta))],
+        ["each run's greedy (γ, β)", "; ".join(_pair(g, b) for g, b in zip(gamma, beta))],
+        [f"greedy (γ, β) of run {tracked}, the median cost, drawn in Figure 7", _pair(gamma[tracked], beta[tracked])],
         ["each run's regret (c − c*) / c*", ", ".join(f"{r:+.2f}" for r in regret)],
         ["the paper's (1260, 3.2) here: cost, closest approach", f"{a['paper_cost']:.4g}, {1e3 * a['paper_min_distance']:.1f} mm"],
         ["held-out obstacles needing avoidance (the path without the field comes within r)", f"{a['heldout_needy']} of {crkr.array('heldout/state', (None, 3)).shape[0]}"],
@@ -240,6 +267,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         figures = drawing.result()
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
+        *provenance.report_block(config, provenance.files_read(inputs)),
         *[("p", f"FLAG: {flag}.") for flag in flags],
         ("p", f"Arm experiment (Duan et al. 2020, §4.2) from {config.source}, seed {config.run.seed}."),
         ("h", "The paper's claims on this run"),

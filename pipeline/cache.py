@@ -1,0 +1,215 @@
+"""The stage cache: a stage computed once for every run under one root (issue 16).
+
+A stage's *key* is the sha256 of everything its result depends on: the stage, the config sections
+it reads, its seed if it draws, the content of its input artifacts, the bytes of its input files,
+its code (pipeline.codehash) and lamic's version. Two runs whose stage has the same key compute
+the same thing, so the second takes the first's result: a sweep over obstacle positions computes
+demos, fit and fuse once.
+
+The cache lives in runs/.cache/ beside the runs: runs/.cache/<k[:2]>/<k>/ holds the artifact
+(artifact.h5), the report files the stage wrote (files/<name>) and entry.json, which lists them
+with their hashes. The files are hard links to the run's own, so the cache costs no space
+(a copy where the file system has no hard links); lamic only ever replaces a published file,
+never writes into it, so a link never sees a later write of its run.
+
+* An entry appears whole or not at all: it is built in a temp folder and renamed into place, and
+  of two writers of one key the second finds it there and drops its own (equal) copy.
+* One key is computed by one process at a time: ``computing`` holds an flock on
+  runs/.cache/locks/<k>, so a sweep's workers that reach the same stage together wait for the
+  first instead of computing it again.
+* An entry is checked before it is used (the artifact's content against entry.json and every
+  file's sha256); a damaged one is removed and the stage computed.
+* A stage whose output names its run (a report, ``Stage.shared`` False) is not cached.
+
+`lamic gc` removes the entries no run links to any more (``collect``).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import shutil
+import time
+import uuid
+from contextlib import contextmanager
+from pathlib import Path
+
+from pipeline import artifacts
+from pipeline.artifacts import Artifact
+from pipeline.errors import LamicError, StageOrderError
+
+FOLDER = ".cache"  # under runs/
+ENTRY = "entry.json"
+
+
+def key(stage, config_sections: dict, seed: int | None, inputs: dict[str, str], code: dict[str, str]) -> str:
+    """The cache key of a stage's result. ``inputs`` is what the runner records as its inputs:
+    artifact file name -> content hash, input file path -> sha256."""
+    import pipeline
+
+    return artifacts.sha256_text(artifacts.canonical_json({
+        "stage": stage.name,
+        "config": config_sections,
+        "seed": seed,
+        "inputs": inputs,
+        "code": code,
+        "lamic": pipeline.__version__,
+    }))
+
+
+class Cache:
+    """The stage cache of the runs under ``root`` (root/runs/.cache)."""
+
+    def __init__(self, root: Path):
+        self.folder = Path(root) / "runs" / FOLDER
+
+    def path(self, k: str) -> Path:
+        return self.folder / k[:2] / k
+
+    @contextmanager
+    def computing(self, k: str):
+        """Hold key ``k`` while its stage is looked up and, on a miss, computed and stored: a
+        second process asking for the same key waits here, then finds the entry. The lock file is
+        removed when done, while held, so a process that locked it once it was gone takes the
+        lock again."""
+        lock = self.folder / "locks" / k
+        for _ in range(100):
+            try:
+                lock.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+            except OSError as err:
+                raise LamicError(f"{lock.parent}: cannot use the stage cache: {err.strerror or err}") from None
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                same = os.stat(lock, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        else:
+            raise LamicError(f"{lock}: the cache lock keeps being removed; try again")
+        try:
+            yield
+        finally:
+            try:
+                lock.unlink()  # while held: a process waiting on this file takes the lock again
+            except OSError:
+                pass
+            os.close(fd)
+
+    def lookup(self, k: str, stage: str) -> tuple[Path, dict[str, Path], dict] | None:
+        """The checked entry of key ``k``: (artifact path, report files by name, entry record), or
+        None if there is none; a damaged entry is removed and counts as none."""
+        folder = self.path(k)
+        try:
+            record = json.loads((folder / ENTRY).read_text())
+            art = Artifact(folder / "artifact.h5", stage)
+            if art.content_hash() != record["content"] or art.attrs.get("content_sha256") != record["content"]:
+                raise ValueError("artifact changed")
+            files = {rel: folder / "files" / rel for rel in record["files"]}
+            for rel, digest in record["files"].items():
+                if artifacts.file_digest(files[rel], stage) != digest:
+                    raise ValueError(f"{rel} changed")
+        except FileNotFoundError:
+            return None
+        except (OSError, ValueError, KeyError, TypeError, StageOrderError):
+            shutil.rmtree(folder, ignore_errors=True)
+            return None
+        return folder / "artifact.h5", files, record
+
+    def store(self, k: str, stage: str, artifact: Path, files: dict[str, Path], run: str) -> None:
+        """Enter a published artifact and its report files (by name) under key ``k``."""
+        final = self.path(k)
+        if (final / ENTRY).exists():
+            return
+        tmp = self.folder / f"tmp-{os.getpid()}-{uuid.uuid4().hex}"
+        try:
+            (tmp / "files").mkdir(parents=True)
+            _link(artifact, tmp / "artifact.h5")
+            digests = {}
+            for rel, path in files.items():
+                (tmp / "files" / rel).parent.mkdir(parents=True, exist_ok=True)
+                _link(path, tmp / "files" / rel)
+                digests[rel] = artifacts.file_digest(tmp / "files" / rel, stage)
+            content = Artifact(tmp / "artifact.h5", stage).attrs["content_sha256"]
+            record = {"stage": stage, "content": content, "files": digests, "computed_by": run}
+            (tmp / ENTRY).write_text(json.dumps(record, indent=2) + "\n")
+            final.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                os.rename(tmp, final)
+            except OSError:  # another writer entered the same key first
+                pass
+        except OSError:
+            pass  # a cache that cannot be written is no error: the run has its result
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+    def entries(self) -> dict[str, dict]:
+        """Every complete entry's record, by key."""
+        out = {}
+        if self.folder.is_dir():
+            for entry in self.folder.glob(f"??/*/{ENTRY}"):
+                try:
+                    out[entry.parent.name] = json.loads(entry.read_text())
+                except (OSError, ValueError):
+                    continue
+        return out
+
+    def collect(self, runs: list[Path]) -> list[str]:
+        """Remove every entry no artifact of the run folders ``runs`` holds (by content hash), and
+        temp folders of writers interrupted over an hour ago; the keys removed."""
+        from pipeline.stages import PIPELINES
+
+        writer = {stage.output: stage.name for stages in PIPELINES.values() for stage in stages}
+        used = set()
+        for folder in runs:
+            for path in folder.glob("*.h5"):
+                try:
+                    used.add(Artifact(path, writer.get(path.name, "")).attrs.get("content_sha256"))
+                except (OSError, StageOrderError):
+                    continue
+        removed = []
+        for k, record in self.entries().items():
+            if record.get("content") not in used:
+                shutil.rmtree(self.path(k), ignore_errors=True)
+                removed.append(k)
+        for stray in self.folder.glob("tmp-*"):
+            try:
+                if time.time() - stray.stat().st_mtime > 3600:
+                    shutil.rmtree(stray, ignore_errors=True)
+            except OSError:
+                continue
+        return removed
+
+    def materialized(self, hit: tuple[Path, dict[str, Path], dict], stage: str):
+        """A cache entry as the StageResult its stage returned: datasets, its own attributes and
+        report files, ready to publish into another run."""
+        from pipeline.artifacts import Data
+        from pipeline.stages.base import StageResult
+
+        path, files, record = hit
+        art = Artifact(path, stage)
+        with artifacts.reading(path, stage) as f:
+            arrays = artifacts._Reader(f).datasets()
+        return StageResult(
+            datasets={name: Data(values, units) for name, (values, units) in arrays.items()},
+            attrs={k: v for k, v in art.attrs.items() if k not in WRITTEN_BY_LAMIC},
+            files={rel: p.read_bytes() for rel, p in files.items()},
+            summary=f"reused from the stage cache (computed by run {record.get('computed_by', '?')})",
+        )
+
+
+# The attributes write_artifact sets itself (pipeline.artifacts._prepare and _image); the rest are
+# the stage's own. The runner adds "code" again when it publishes.
+WRITTEN_BY_LAMIC = {"schema", "stage", "run", "config", "config_sha256", "inputs", "seed", "files", "code",
+                    "lamic_version", "created_utc", "content_sha256", "complete"}
+
+
+def _link(source: Path, target: Path) -> None:
+    """Hard-link ``source`` as ``target``, or copy it where the file system cannot link."""
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copyfile(source, target)
