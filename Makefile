@@ -1,5 +1,7 @@
 # lamic: `make reproduce` runs every shipped config, `make test` runs the test suite.
 # Only python3 and make are needed beforehand; both targets create .venv themselves.
+# Both show their progress: pip's while installing, then each stage's line ([k/N] stage, what it
+# wrote, its time) and learn-hyper's progress bar. QUIET=1 (for CI logs) prints only errors.
 #
 # Every stage is a file target runs/<run>/<artifact>.h5 that depends on its config and on the
 # stage before it. Its recipe is `lamic run --until <stage>`: lamic compares content, not times,
@@ -12,6 +14,9 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LAMIC  := $(BIN)/lamic
+QUIET  ?=
+# --quiet for pip and lamic when QUIET is set (to anything but 0 or no)
+Q := $(if $(filter-out 0 no,$(QUIET)),--quiet,)
 
 # config name -> its stages, in order, as stage:artifact
 TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics scan:scan report:report
@@ -24,8 +29,9 @@ STAGES_icub_transport := $(ARM_STAGES)
 .PHONY: install test reproduce compare baseline gate sensitivity mutants bench clean
 
 $(STAMP): pyproject.toml requirements.lock
+	@echo "installing lamic and its dependencies into $(VENV) from requirements.lock (a few minutes the first time)"
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e '.[test]'
+	$(BIN)/python -m pip install $(Q) --disable-pip-version-check -c requirements.lock -e '.[test]'
 	touch $@
 
 install: $(STAMP)
@@ -41,7 +47,7 @@ endef
 
 define stage_rule
 $(3): configs/$(1).yaml $(4) | $(STAMP)
-	$(LAMIC) run --config configs/$(1).yaml --until $(2) --quiet
+	$(LAMIC) run --config configs/$(1).yaml --until $(2) $(Q)
 	@touch $(3)
 endef
 
@@ -83,7 +89,7 @@ sensitivity: $(STAMP)
 		for seed in $(SENS_SEEDS); do \
 			args=""; for kv in $$sets; do args="$$args --set learn_hyper.$$kv"; done; \
 			echo "== sens_$${name}_s$$seed$$args"; \
-			$(LAMIC) run -c configs/icub_transport.yaml --until learn-hyper -q --set 'report.seeds=[]' \
+			$(LAMIC) run -c configs/icub_transport.yaml --until learn-hyper $(Q) --set 'report.seeds=[]' \
 				--set run.seed=$$seed --set run.name=sens_$${name}_s$$seed $$args; \
 		done; \
 	done
@@ -96,7 +102,8 @@ sensitivity: $(STAMP)
 # TESTING.md quotes the scores and explains each equivalent survivor.
 MUT_STAMP := $(VENV)/.installed-mutation
 $(MUT_STAMP): $(STAMP)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -c requirements.lock -e '.[test,mutation]'
+	@echo "installing the mutation-testing extras into $(VENV)"
+	$(BIN)/python -m pip install $(Q) --disable-pip-version-check -c requirements.lock -e '.[test,mutation]'
 	touch $@
 
 mutants: $(MUT_STAMP)
@@ -105,9 +112,12 @@ mutants: $(MUT_STAMP)
 	$(BIN)/mutmut results
 	$(BIN)/python tests/mutation/summary.py
 
-# each run and its companion runs (report.seeds: <run>-seed<k>)
+# Every run folder under runs/ and reports/ (`lamic clean --all`), never reports/baseline/ (the
+# committed baselines); refused while a lamic process uses a run. Without .venv there is no lamic
+# to ask, and find removes the same folders.
 clean:
-	rm -rf $(foreach run,$(RUNS),runs/$(run) reports/$(run) runs/$(run)-seed* reports/$(run)-seed*)
+	@if [ -x $(LAMIC) ]; then $(LAMIC) clean --all; \
+	else find runs reports -mindepth 1 -maxdepth 1 -type d -name '[A-Za-z0-9]*' ! -path reports/baseline -exec rm -rf {} + 2>/dev/null; true; fi
 
 # Benchmarks (never part of the tests): prints the table BENCHMARKS.md quotes
 bench: $(STAMP)

@@ -8,18 +8,25 @@ an interrupted command says so and exits 130. See _guarded.
 Importing this module loads typer and the stage table only: the runner, the config models
 (pydantic), numpy and h5py are imported by the commands that use them, so that `lamic --help` and
 `lamic <command> --help` start fast (issue 13). tests/test_startup.py holds that line.
+
+Help is click's plain text (rich_markup_mode=None), so a bracket such as "[t, x, xd]" shows as
+written. The command list follows the pipelines (COMMAND_ORDER), a stage's text is labelled with the
+pipelines that have it ("Toy example:", "Arm:"), and every suggested command repeats the user's
+own --config and --set flags (_again).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
+import re
 import sys
 import time
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
@@ -30,26 +37,86 @@ if TYPE_CHECKING:
     from pipeline import runner
     from pipeline.config import Config
 
+LABELS = {"toy": "Toy example", "arm": "Arm"}  # the pipelines as the help names them
+
+
+def _stage_order() -> tuple[str, ...]:
+    """Every stage name once, in pipeline order: the arm's, with each toy-only stage after the
+    stage it follows in the toy (demos, fit, fuse, train-cdmp, learn-hyper, control, evaluate,
+    scan, report)."""
+    order = [s.name for s in PIPELINES["arm"]]
+    toy = [s.name for s in PIPELINES["toy"]]
+    for k, name in enumerate(toy):
+        if name not in order:
+            order.insert(order.index(toy[k - 1]) + 1 if k else 0, name)
+    return tuple(order)
+
+
+STAGE_NAMES = _stage_order()
+
+
+def _pipelines_text() -> str:
+    return "\n\n".join(f"{LABELS[kind]}: {' -> '.join(s.name for s in stages)}." for kind, stages in PIPELINES.items())
+
+
+def _unbroken_hyphens() -> None:
+    """Have click's help wrapping (typer's vendored click) break lines at spaces only, never after
+    the hyphen of a name such as train-cdmp or learn-hyper. Called as help is formatted; a typer
+    without that module keeps its own wrapping."""
+    try:
+        from typer._click import _textwrap
+    except ImportError:
+        return
+    wrapper = _textwrap.TextWrapper
+    if not getattr(wrapper, "lamic_unbroken", False):
+        class Unbroken(wrapper):
+            lamic_unbroken = True
+
+            def __init__(self, *args, **kwargs):
+                kwargs.setdefault("break_on_hyphens", False)
+                super().__init__(*args, **kwargs)
+
+        _textwrap.TextWrapper = Unbroken
+
+
+class _Group(typer.core.TyperGroup):
+    def format_help(self, ctx, formatter) -> None:
+        _unbroken_hyphens()
+        super().format_help(ctx, formatter)
+
+
+# Help is plain text (rich_markup_mode=None): rich markup would swallow "[t, x, xd]" and the like,
+# and click's formatter needs no rich at all. Completion: `lamic --install-completion`.
 app = typer.Typer(
     name="lamic",
     help=(
         "Learning to avoid obstacles with minimal intervention control (Duan et al. 2020), as a "
         "batch experiment runner. Each stage reads its sections of a YAML config and the HDF5 "
         "artifacts of earlier stages in runs/<run>/, and writes its own; reports go to "
-        "reports/<run>/. `lamic run` runs every stale stage in order."
+        "reports/<run>/. `lamic run` runs every stale stage in order.\n\n"
+        + _pipelines_text()
+        + "\n\nShell completion: `lamic --install-completion` (bash, zsh, fish), then open a new shell."
     ),
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
+    rich_markup_mode=None,
     pretty_exceptions_enable=False,
+    cls=_Group,
 )
 
-ConfigOption = Annotated[Path, typer.Option("--config", "-c", help="Experiment config (YAML).")]
+ConfigOption = Annotated[Path, typer.Option("--config", "-c", metavar="FILE", help="Experiment config (YAML).")]
 SetOption = Annotated[
     list[str] | None,
-    typer.Option("--set", help="Override a config value before validation: section.key=value (repeatable)."),
+    typer.Option(
+        "--set",
+        metavar="KEY=VALUE",
+        help="Override a config value before validation, the value read as YAML: --set run.name=mine, "
+        "--set obstacle.position=[0.3,0.01] (repeatable, applied in order).",
+    ),
 ]
 ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the output is fresh.")]
-QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bar either).")]
+StageName = Literal[STAGE_NAMES]  # type: ignore[valid-type]  (the choices typer checks --until and STAGE against)
 
 
 MAX_ERROR = 10_000  # characters of an error line (before the warnings appended to it): a backstop against a
@@ -190,56 +257,82 @@ def _guarded(fn):
 
 
 def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
+    """The command's config (with the run's recorded import, runner.load) and its run's paths."""
     from pipeline import runner
-    from pipeline.config import load_config
 
-    cfg = load_config(config, sets or [])
-    return cfg, runner.Paths(root=Path("."), name=cfg.run.name)
+    return runner.load(config, list(sets or []))
 
 
-def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, skip: str):
-    """Run a stage unless it is fresh (and not forced); say which, unless quiet."""
+def _again(config: Path | str, sets) -> str:
+    """The user's own config and overrides as they would type them again, for a command the CLI
+    suggests: ``configs/x.yaml --set run.name=foo`` (each word quoted for a POSIX shell), so that
+    the suggestion targets the same run. It goes where runner.execute puts its config file."""
+    import shlex
+
+    return " ".join([shlex.quote(str(config)), *(f"--set {shlex.quote(item)}" for item in sets or [])])
+
+
+def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, again: str, force: bool, quiet: bool, skip: str,
+               step: str = "", indent: str = ""):
+    """Run a stage unless it is fresh (and not forced); say which, unless quiet. ``again`` is the
+    user's config and overrides (_again) for a suggested command; ``step`` a prefix such as
+    "[3/8] ", ``indent`` one for a companion run's lines."""
     from pipeline import progress, runner
 
     current = runner.statuses(cfg, paths)
     if current[stage.name].fresh and not force:
         if not quiet:
-            typer.echo(f"{stage.name:<12} {skip}")
+            typer.echo(f"{indent}{step}{stage.name:<12} {skip}")
         return
     start = time.perf_counter()
     progress.enabled = not quiet
-    out, result = runner.execute(stage, cfg, paths, str(config), upstream=current)
+    out, result = runner.execute(stage, cfg, paths, again, upstream=current, force=force)
     for warning in result.warnings:
         typer.echo(f"lamic: warning: {warning}", err=True)
     if not quiet:
-        typer.echo(f"{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
+        typer.echo(f"{indent}{step}{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
         if result.summary:
-            typer.echo(f"{'':<12} {result.summary}")
+            typer.echo(f"{indent}{'':<{len(step) + 12}} {result.summary}")
+
+
+def _kinds(name: str) -> list[str]:
+    """The pipelines that have stage ``name``."""
+    return [kind for kind, stages in PIPELINES.items() if any(s.name == name for s in stages)]
 
 
 def _stage_help(name: str) -> str:
-    """What a stage command reads and writes, for every pipeline that has the stage."""
-    parts = []
+    """What a stage command reads and writes, for every pipeline that has the stage, each labelled
+    (Toy example: ... / Arm: ...) in its own paragraph when they differ."""
+    texts = {}
     for kind, stages in PIPELINES.items():
-        for stage in stages:
+        for number, stage in enumerate(stages, 1):
             if stage.name == name:
-                parts.append(f"[{kind}] Reads {stage.reads}. Writes {stage.writes}.")
-    if len({p.split("] ", 1)[1] for p in parts}) == 1:
-        parts = [parts[0].split("] ", 1)[1]]
-    return f"Run stage {name}. " + " ".join(parts)
+                texts[kind] = (number, len(stages), f"Reads {stage.reads}. Writes {stage.writes}.")
+    where = "; ".join(f"{LABELS[kind].lower()} stage {k} of {n}" for kind, (k, n, _) in texts.items())
+    bodies = {text for _, _, text in texts.values()}
+    if len(bodies) == 1:
+        return f"Run stage {name} ({where}). {bodies.pop()}"
+    return f"Run stage {name} ({where}).\n\n" + "\n\n".join(f"{LABELS[kind]}: {text}" for kind, (_, _, text) in texts.items())
 
 
-def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool) -> None:
+def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool,
+                     imported: list[str] | None = None, source: Path | None = None) -> None:
+    """Run one stage of the config's run if stale. ``imported`` (with its ``source`` file) are the
+    overrides of `lamic demos --from`: applied before ``sets`` and, once the stage has run,
+    recorded as the run's import (runner.remember_import), so later commands keep them."""
     from pipeline import runner
 
-    cfg, paths = _setup(config, sets)
+    cfg, paths = _setup(config, [*(imported or []), *(sets or [])])
     stages = runner.pipeline_for(cfg)
     if name not in stages:
         raise LamicError(
             f"{config}: stage {name} is not part of the {cfg.kind} pipeline; its stages are {', '.join(stages)}"
         )
+    again = _again(config, sets)
     with runner.locked(paths):
-        _run_stale(stages[name], cfg, paths, config, force, quiet, "fresh, nothing to do (--force reruns it)")
+        _run_stale(stages[name], cfg, paths, again, force, quiet, f"fresh, nothing to do (`lamic {name} --config {again} --force` reruns it)")
+        if imported:
+            runner.remember_import(paths, imported, source)
 
 
 def _stage_command(name: str):
@@ -252,17 +345,19 @@ def _stage_command(name: str):
 
 
 FROM_HELP = (
-    "Import recorded demonstrations (CSV or demos.h5) instead of the config's source: the demos "
-    "section becomes {kind: file, path: FILE}. --from applies first, then each --set in order, so "
-    "--set demos.dt=... and --set demos.margin=... set the import's grid step and joint-limit margin; "
-    "a --set of demos, demos.kind or demos.path would undo --from and is refused."
+    "Import recorded demonstrations (CSV or demos.h5) instead of the config's: the same as --set "
+    "demos.kind=file --set demos.path=FILE, which keeps the config's demos.dt and demos.margin. --from "
+    "applies first, then each --set in order; a --set of demos, demos.kind or demos.path would undo "
+    "--from and is refused. The import sticks: it is recorded in runs/<run>/import.json, and every "
+    "later command on the run uses it, so `lamic run` goes on with these demonstrations."
 )
+NO_IMPORT_HELP = "Forget the run's import (runs/<run>/import.json) and use the config's demos section again."
 
 
 def _from_overrides(from_: Path, sets: list[str]) -> list[str]:
-    """The overrides of `lamic demos --from FILE --set ...`: the demos section {kind: file, path:
-    FILE} first, then the --set overrides in their order, each applied on top of it. A --set that
-    replaces what --from sets (demos, demos.kind, demos.path) is a conflict, refused."""
+    """The overrides of `lamic demos --from FILE`: demos.kind=file, then demos.path=FILE (the kind
+    switch keeps the config's dt and margin, pipeline.config.KINDS). A --set that replaces what
+    --from sets (demos, demos.kind, demos.path) is a conflict, refused."""
     for item in sets:
         key = [part.strip() for part in item.partition("=")[0].split(".")]
         if key[0] == "demos" and (len(key) == 1 or key[1] in ("kind", "path")):
@@ -270,31 +365,39 @@ def _from_overrides(from_: Path, sets: list[str]) -> list[str]:
                 f"--set {item!r} conflicts with --from {from_}: --from sets demos.kind=file and demos.path; "
                 f"give one or the other (other demos keys, e.g. demos.dt or demos.margin, may be set with --from)"
             )
-    # The same as a demos section {kind: file, path: FILE}; the artifact records it as config.
-    return ["demos=" + json.dumps({"kind": "file", "path": str(from_.resolve())}), *sets]
+    return ["demos.kind=file", f"demos.path={json.dumps(str(from_.resolve()))}"]
 
 
-@app.command(
-    "demos",
-    help=_stage_help("demos") + " --from FILE imports recorded demonstrations: it applies first, then each --set in order (see --from).",
-)
+@app.command("demos", help=_stage_help("demos") + "\n\n--from FILE imports recorded demonstrations into the run (see --from).")
 @_guarded
 def demos_command(
     config: ConfigOption,
     set_: SetOption = None,
     force: ForceOption = False,
     quiet: QuietOption = False,
-    from_: Annotated[Path | None, typer.Option("--from", help=FROM_HELP)] = None,
+    from_: Annotated[Path | None, typer.Option("--from", metavar="FILE", help=FROM_HELP)] = None,
+    no_import: Annotated[bool, typer.Option("--no-import", help=NO_IMPORT_HELP)] = False,
 ):
+    from pipeline import runner
+
     sets = list(set_ or [])
-    if from_ is not None:
-        sets = _from_overrides(from_, sets)
-    _run_named_stage("demos", config, sets, force, quiet)
+    if from_ is not None and no_import:
+        raise LamicError("--from and --no-import: give one or the other")
+    if no_import:
+        _, paths = _setup(config, sets)
+        with runner.locked(paths):
+            if runner.forget_import(paths) and not quiet:
+                typer.echo(f"forgot the import of {paths.runs}; demos come from {config} again")
+    imported = _from_overrides(from_, sets) if from_ is not None else None
+    _run_named_stage("demos", config, sets, force, quiet, imported, from_)
 
 
 for _name in dict.fromkeys(stage.name for stages in PIPELINES.values() for stage in stages):
     if _name != "demos":
         app.command(name=_name)(_stage_command(_name))
+
+
+UNTIL_HELP = "Stop after STAGE. " + " ".join(f"{LABELS[kind]}: {', '.join(s.name for s in stages)}." for kind, stages in PIPELINES.items())
 
 
 @app.command("run")
@@ -304,35 +407,46 @@ def run_command(
     set_: SetOption = None,
     force: ForceOption = False,
     quiet: QuietOption = False,
-    until: Annotated[str | None, typer.Option("--until", help="Stop after this stage.")] = None,
+    until: Annotated[StageName | None, typer.Option("--until", metavar="STAGE", help=UNTIL_HELP)] = None,
 ):
-    """Run the config's stages in order, skipping those that are fresh. Reads the config; writes
-    every stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
+    """Run the config's stages in order, skipping those that are fresh, each line numbered [k/N]
+    with the time it took; companion runs (report.setups, report.seeds) are run, indented and
+    numbered on their own, before the stage that reads them. Reads the config; writes every
+    stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
+    from pipeline import runner
+
+    start = time.perf_counter()
     cfg, paths = _setup(config, set_)
-    _run_pipeline(cfg, paths, config, force, quiet, until)
+    _run_pipeline(cfg, paths, _again(config, set_), force, quiet, until)
     if not quiet:
-        typer.echo(f"reports in {paths.reports}/")
+        took = f"({time.perf_counter() - start:.1f} s)"
+        last = list(runner.pipeline_for(cfg))[-1]
+        typer.echo(f"reports in {paths.reports}/ {took}" if until in (None, last) else f"done up to {until} {took}")
 
 
-def _run_pipeline(cfg: Config, paths: runner.Paths, config: Path, force: bool, quiet: bool, until: str | None = None) -> None:
+def _run_pipeline(cfg: Config, paths: runner.Paths, again: str, force: bool, quiet: bool, until: str | None = None,
+                  indent: str = "") -> None:
     """Run a config's stale stages in order (up to ``until``), its companion runs before the stage
-    that reads them."""
+    that reads them. ``again``: the user's config and overrides (_again), for suggested commands."""
     from pipeline import runner
 
     stages = runner.pipeline_for(cfg)
     if until is not None and until not in stages:
         raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
+    names = list(stages)
+    total = names.index(until) + 1 if until is not None else len(names)
     with runner.locked(paths):
-        for stage in stages.values():
+        for number, stage in enumerate(stages.values(), 1):
             if stage.companion_input is not None:
                 others = runner.companions(cfg)
-                for other in others:
+                for k, other in enumerate(others, 1):
                     if not quiet:
-                        typer.echo(f"-- companion run {other.run.name}")
-                    _run_pipeline(other, runner.Paths(paths.root, other.run.name), Path(other.source), force, quiet)
+                        typer.echo(f"{indent}-- companion run {other.run.name} ({k} of {len(others)}), read by {stage.name}")
+                    _run_pipeline(other, runner.Paths(paths.root, other.run.name), _again(other.source, other.overrides),
+                                  force, quiet, indent=indent + "   ")
                 if others and not quiet:
-                    typer.echo(f"-- run {cfg.run.name}")
-            _run_stale(stage, cfg, paths, config, force, quiet, "fresh, skipped")
+                    typer.echo(f"{indent}-- run {cfg.run.name}")
+            _run_stale(stage, cfg, paths, again, force, quiet, "fresh, skipped", f"[{number}/{total}] ", indent)
             if stage.name == until:
                 break
 
@@ -353,9 +467,9 @@ def _seed_list(text: str) -> list[int]:
 @app.command("baseline")
 @_guarded
 def baseline_command(
-    configs: Annotated[list[Path], typer.Option("--config", "-c", help="A config to baseline; repeat for several.")],
-    seeds: Annotated[str, typer.Option("--seeds", help="The seeds, e.g. 0-9 or 0,2,7.")] = "0-9",
-    out: Annotated[Path, typer.Option("--out", help="Folder of the baseline files.")] = Path("reports/baseline"),
+    configs: Annotated[list[Path], typer.Option("--config", "-c", metavar="FILE", help="A config to baseline; repeat for several.")],
+    seeds: Annotated[str, typer.Option("--seeds", metavar="SEEDS", help="The seeds, e.g. 0-9 or 0,2,7.")] = "0-9",
+    out: Annotated[Path, typer.Option("--out", metavar="DIR", help="Folder of the baseline files.")] = Path("reports/baseline"),
     set_: SetOption = None,
     quiet: QuietOption = False,
 ):
@@ -374,7 +488,7 @@ def baseline_command(
             paths = runner.Paths(Path("."), cfg.run.name)
             if not quiet:
                 typer.echo(f"-- {cfg.run.name} (seed {seed})")
-            _run_pipeline(cfg, paths, Path(cfg.source), False, quiet)
+            _run_pipeline(cfg, paths, _again(cfg.source, cfg.overrides), False, quiet)
             samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
         params = artifacts.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
         document = baseline.document(samples, [str(config)], params, made_at)
@@ -388,7 +502,7 @@ def baseline_command(
 def compare_command(
     files: Annotated[
         list[Path],
-        typer.Argument(help="NEW BASELINE (a run's metrics.json and a baseline from `make baseline`), or three or more metrics files."),
+        typer.Argument(metavar="FILE...", help="NEW BASELINE (a run's metrics.json and a baseline from `make baseline`), or three or more metrics files."),
     ],
 ):
     """Compare a run's metrics with a baseline: metric, new, baseline, Δ, Δ %, tolerance and a
@@ -429,6 +543,9 @@ def status_command(config: ConfigOption, set_: SetOption = None):
             readers.setdefault((key, path), []).append(stage.name)
     for (key, path), names in readers.items():  # config paths, as resolved
         typer.echo(f"{key} = {path} (read by {', '.join(names)})")
+    if runner.imported_overrides(paths):
+        typer.echo(f"demos imported by `lamic demos --from` ({paths.runs / runner.IMPORT}); "
+                   f"`lamic demos --config {_again(config, set_)} --no-import` returns to the config's demos")
 
 
 def _numpy_without_blas_threads() -> None:
@@ -447,6 +564,255 @@ def _numpy_without_blas_threads() -> None:
         del os.environ["OPENBLAS_NUM_THREADS"]
 
 
+RUNS, REPORTS = Path("runs"), Path("reports")
+BASELINES = REPORTS / "baseline"  # the committed CI baselines (`make baseline`): lamic clean never removes them
+
+
+def _run_names(base: Path) -> list[str]:
+    """The runs with folders under ``base`` (runs/ or reports/), sweep variants as <sweep>/<variant>."""
+    from pipeline.names import run_names
+
+    return run_names(base)
+
+
+def _top_names(base: Path) -> list[str]:
+    """The folders directly under ``base`` that are runs or sweeps, by name."""
+    from pipeline.names import PART
+
+    if not base.is_dir():
+        return []
+    return sorted(p.name for p in base.iterdir() if p.is_dir() and not p.is_symlink() and re.fullmatch(PART, p.name))
+
+
+def _held(names: list[str], what: str) -> str:
+    shown = ", ".join(names[:12]) + (f" and {len(names) - 12} more" if len(names) > 12 else "")
+    return f"{what} holds {shown}" if names else f"{what} holds no runs"
+
+
+def _run_name(name: str) -> str:
+    """A RUN argument: a run's name (a sweep's variant as <sweep>/<variant>), never a path."""
+    from pipeline.names import RULE, RUN_NAME
+
+    if not RUN_NAME.fullmatch(name):
+        raise LamicError(f"run {name!r}: not a run name ({RULE}); {_held(_run_names(RUNS), 'runs/')}")
+    return name
+
+
+def _complete_run(incomplete: str) -> list[str]:
+    """Shell completion of a RUN argument: the runs under runs/ (and reports/)."""
+    return [name for name in sorted(set(_run_names(RUNS)) | set(_run_names(REPORTS)) - {"baseline"}) if name.startswith(incomplete)]
+
+
+
+@app.command("export")
+@_guarded
+def export_command(
+    run: Annotated[str, typer.Argument(metavar="RUN", help="The run, whose artifacts are in runs/RUN/.", autocompletion=_complete_run)],
+    stage: Annotated[StageName, typer.Argument(metavar="STAGE", help="The stage whose artifact to export: " + ", ".join(STAGE_NAMES) + ".")],
+    csv: Annotated[Path, typer.Option("--csv", metavar="DIR", help="Folder of the CSV files (created if missing).")],
+):
+    """Write every dataset of a stage's artifact, runs/RUN/<artifact>.h5, as a CSV file in DIR
+    with its unit in the column names (q_0 [rad]): 1-D and 2-D datasets as columns,
+    higher-dimensional ones flattened with the index in the column name (q_0_1 is q[:, 0, 1]),
+    a scalar as one row. DIR/index.csv lists the files (dataset, shape, dtype, unit, a scalar's
+    value) and DIR/README.txt names the artifact. All the files are written or none. Reads
+    runs/RUN/; writes DIR. From Python, pipeline.artifacts.load reads an artifact directly."""
+    from pipeline import export
+
+    folder = RUNS / _run_name(run)
+    if not folder.is_dir():
+        raise LamicError(f"{folder}: no such run folder; {_held(_run_names(RUNS), 'runs/')}")
+    names = export.artifact_names()
+    if not (folder / names[stage]).exists():
+        present = [name for name in STAGE_NAMES if (folder / names[name]).exists()]
+        raise LamicError(f"{folder / names[stage]}: missing, so stage {stage} has no artifact in run {run} to export; "
+                         f"its stages with one: {', '.join(present) or 'none'}")
+    written, warnings_ = export.export(folder, stage, csv)
+    for warning in warnings_:
+        typer.echo(f"lamic: warning: {warning}", err=True)
+    typer.echo(f"wrote {len(written) - 2} CSV files, {export.INDEX} and {export.README} to {csv}/ from {folder / names[stage]}")
+
+
+@app.command("clean")
+@_guarded
+def clean_command(
+    names: Annotated[list[str] | None, typer.Argument(metavar="[RUN]...", help="The runs to remove.", autocompletion=_complete_run)] = None,
+    all_: Annotated[bool, typer.Option("--all", help="Remove every run under runs/ and reports/ (never reports/baseline/).")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="Say what would be removed; remove nothing.")] = False,
+):
+    """Remove runs: for each RUN its artifacts, runs/RUN/, and its reports, reports/RUN/; with
+    --all every run folder under runs/ and reports/. reports/baseline/ holds the committed CI
+    baselines (`make baseline`) and is never removed; neither is a file directly in runs/ or
+    reports/ (such as reports/sensitivity.md). Companion runs (RUN-seed<k>, the runs of
+    report.setups) are runs of their own: name them too. A run another lamic process is using is
+    refused, and then nothing is removed."""
+    import fcntl
+    import shutil
+    from contextlib import ExitStack
+
+    from pipeline import runner
+
+    if all_ == bool(names):
+        raise LamicError("name the runs to remove (lamic clean RUN...) or give --all, not both" if all_ else
+                         f"name the runs to remove (lamic clean RUN...) or give --all; {_held(_run_names(RUNS), 'runs/')}")
+    chosen = sorted(set(_top_names(RUNS)) | set(_top_names(REPORTS)) - {BASELINES.name}) if all_ else list(dict.fromkeys(names))
+    targets: dict[str, list[Path]] = {}
+    for name in chosen:
+        _run_name(name)
+        folders = [folder for folder in (RUNS / name, REPORTS / name) if folder != BASELINES]
+        for folder in folders:
+            if folder.is_symlink():
+                raise LamicError(f"{folder}: a symbolic link, not a run folder lamic made; remove it yourself (nothing was removed)")
+        folders = [folder for folder in folders if folder.is_dir()]
+        if not folders:
+            if REPORTS / name == BASELINES:
+                raise LamicError(f"{BASELINES}: the committed CI baselines (`make baseline`), which lamic clean never removes")
+            raise LamicError(f"run {name}: neither {RUNS / name} nor {REPORTS / name} exists; {_held(_run_names(RUNS), 'runs/')}")
+        targets[name] = folders
+    with ExitStack() as held:
+        for name, folders in targets.items():  # every lock first: a run in use removes nothing at all
+            if RUNS / name not in folders:
+                continue
+            locks = [RUNS / name / ".lock", *sorted((RUNS / name).glob("*/.lock"))]  # a sweep: its variants'
+            for lock in locks:
+                if not lock.exists() and (dry_run or lock != locks[0]):
+                    continue
+                fd = runner._open_lock(lock)
+                held.callback(os.close, fd)
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+                    raise LamicError(f"{lock.parent}: in use by lamic process {holder}; wait for it to finish (nothing was removed)") from None
+        for name, folders in targets.items():
+            shown = " and ".join(f"{folder}/" for folder in folders)
+            if dry_run:
+                typer.echo(f"would remove {shown}")
+                continue
+            for folder in reversed(folders):  # the reports first, the run folder (and its lock) last
+                try:
+                    shutil.rmtree(folder)
+                except FileNotFoundError:  # gone meanwhile (a refused command tidying its empty run)
+                    pass
+            typer.echo(f"removed {shown}")
+    if not targets:
+        typer.echo(f"nothing to clean: {RUNS}/ and {REPORTS}/ hold no runs")
+    if all_ and BASELINES.is_dir():
+        typer.echo(f"kept {BASELINES}/ (the committed CI baselines)")
+
+
+SWEEP_HELP = (
+    "A sweep file (configs/sweeps/*.yaml): base (a config), set (overrides for every variant), grid "
+    "(key: [values], every combination), zip (keys whose value lists vary together), seeds, until. "
+    "Or give --config with --grid, --zip and --seeds instead."
+)
+
+
+@app.command("sweep")
+@_guarded
+def sweep_command(
+    file: Annotated[Path | None, typer.Argument(metavar="[SWEEP]", help=SWEEP_HELP)] = None,
+    config: Annotated[Path | None, typer.Option("--config", "-c", metavar="FILE", help="The base config of a sweep given on the command line.")] = None,
+    grid: Annotated[list[str] | None, typer.Option("--grid", metavar="KEY=V1,V2", help="Sweep KEY over the values (repeatable; every combination). A list value: KEY=[0.3, 0.1],[0.4, 0.1].")] = None,
+    zip_: Annotated[list[str] | None, typer.Option("--zip", metavar="KEY=V1,V2", help="Keys whose values vary together (repeatable; equal lengths).")] = None,
+    seeds: Annotated[str | None, typer.Option("--seeds", metavar="SEEDS", help="The seeds of every variant, e.g. 0-4 or 0,2,7.")] = None,
+    name: Annotated[str | None, typer.Option("--name", metavar="NAME", help="The sweep's name: runs/NAME/<variant>/ (default: the sweep file's name, or the config's run.name-sweep).")] = None,
+    set_: SetOption = None,
+    until: Annotated[StageName | None, typer.Option("--until", metavar="STAGE", help="The last stage of every variant (default: the sweep file's until, or the whole pipeline).")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="An existing Dask scheduler, e.g. tcp://10.0.0.5:8786, whose workers have lamic installed and see this runs/ folder.")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", metavar="N", min=1, help="Worker processes of the local cluster (default: one per core).")] = None,
+    dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="List the variants and what each would compute; run nothing.")] = False,
+    quiet: QuietOption = False,
+):
+    """Run every variant of a sweep on Dask: a LocalCluster of single-threaded worker processes,
+    or --scheduler's cluster. Each variant is a run, runs/<sweep>/<variant>/ and
+    reports/<sweep>/<variant>/, named by its swept values; a rerun computes only what is stale or
+    missing, and stages equal across variants (demos, fit, fuse over obstacle positions) are
+    computed once, through the stage cache in runs/.cache/. A failing variant is reported and
+    the others go on; the sweep exits 1 if any failed. Writes reports/<sweep>/summary.csv and
+    summary.html: one row per variant, its swept values and its metrics."""
+    from pipeline import summary, sweep
+
+    if file is not None and (config is not None or grid or zip_ or seeds):
+        raise LamicError("give a sweep file, or --config with --grid/--zip/--seeds, not both")
+    if file is not None:
+        plan = sweep.read(file)
+        plan = dataclasses.replace(plan, name=name or plan.name, sets=(*plan.sets, *(set_ or [])), until=until or plan.until)
+        plan = sweep.checked(plan)
+    elif config is not None:
+        from pipeline.config import load_config
+
+        default = f"{load_config(config, list(set_ or [])).run.name}-sweep"
+        plan = sweep.from_options(config, name or default, grid or [], zip_ or [], seeds, list(set_ or []), until)
+    else:
+        raise LamicError("give a sweep file (lamic sweep configs/sweeps/obstacles.yaml), or --config with --grid, --zip or --seeds")
+    root = Path(".")
+    if dry_run:
+        todo = sweep.plan(plan, root)
+        for variant, stages in todo:
+            what = "; ".join(f"{stage} ({why})" for stage, why in stages.items()) or "nothing (every stage is fresh)"
+            typer.echo(f"{variant.run}: {what}")
+        busy = sum(1 for _, stages in todo if stages)
+        typer.echo(f"{len(todo)} variants, {busy} with stages to compute")
+        return
+    variants = plan.variants()
+    if not quiet:
+        where = scheduler or f"a local cluster of {workers or os.cpu_count()} worker process(es)"
+        typer.echo(f"sweep {plan.name}: {len(variants)} variants of {plan.base} on {where}")
+    results = sweep.run(plan, root, scheduler=scheduler, workers=workers, on_done=None if quiet else _sweep_progress)
+    order = {v.run: i for i, v in enumerate(variants)}
+    results.sort(key=lambda item: order[item[0].run])
+    csv_path, html_path = summary.write(root, plan.name, sweep.variants_table(results))
+    computed = sum(len(r["computed"]) for _, r in results)
+    reused = sum(len(r["reused"]) for _, r in results)
+    if not quiet:
+        typer.echo(f"{computed} stages computed, {reused} reused from the stage cache; summary in {csv_path} and {html_path}")
+    failed = [(v, r) for v, r in results if r["error"]]
+    for variant, record in failed:
+        typer.echo(f"lamic: variant {variant.run} failed: {_one_line(record['error'])}", err=True)
+    if failed:
+        typer.echo(f"lamic: {len(failed)} of {len(results)} variants failed", err=True)
+        raise typer.Exit(1)
+
+
+def _sweep_progress(variant, record, done: int, total: int, eta: float) -> None:
+    """One line per finished variant: [k/N], its run, what it computed, its time and the ETA."""
+    width = len(str(total))
+    if record["error"]:
+        what = "FAILED: " + _one_line(record["error"], 200)
+    else:
+        parts = [f"{label} {', '.join(record[label])}" for label in ("computed", "reused") if record[label]]
+        what = "; ".join(parts) or "fresh, nothing to do"
+    left = f", ETA {_duration(eta)}" if done < total else ""
+    typer.echo(f"[{done:>{width}}/{total}] {variant.run}: {what} ({record['seconds']:.1f} s{left})")
+
+
+def _duration(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes} min {secs:02d} s" if minutes else f"{secs} s"
+
+
+@app.command("gc")
+@_guarded
+def gc_command(
+    dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="Say what would be removed; remove nothing.")] = False,
+):
+    """Remove the stage cache's entries (runs/.cache/) that no run's artifact holds any more: a
+    run removed by `lamic clean`, or recomputed after an edit, leaves its old results there."""
+    from pipeline import cache
+    from pipeline.names import run_names
+
+    store = cache.Cache(Path("."))
+    runs = [RUNS / name for name in run_names(RUNS)]
+    if dry_run:
+        unused = store.unused(runs)
+        typer.echo(f"would remove {len(unused)} of {len(store.entries())} cache entries")
+        return
+    before = len(store.entries())
+    removed = store.collect(runs)
+    typer.echo(f"removed {len(removed)} of {before} cache entries: no run holds their results")
+
+
 def _version(value: bool):
     if value:
         from pipeline import __version__
@@ -462,6 +828,80 @@ def _main(
     ] = False,
 ):
     pass
+
+
+# The command list of `lamic --help`: a one-line summary per command, a stage's after the
+# pipelines that have it and before the artifact it writes; the commands in pipeline order.
+SUMMARIES = {
+    "demos": "synthetic or recorded demonstrations",
+    "fit": "GMMs over [t, x, xd] and [t, q, qd]",
+    "fuse": "GMR in both spaces, fused by null-space IK",
+    "train-cdmp": "the (constrained) DMP and its rollouts",
+    "learn-hyper": "CrKR learns the field's (gamma, beta)",
+    "control": "minimal intervention control, push test",
+    "evaluate": "the metrics, verdicts, metrics.json",
+    "scan": "both claims over bump x duration",
+    "report": "report.md, report.html, the figures",
+    "run": "Every stale stage in order, [k/N] and its time (--until STAGE)",
+    "status": "Each stage fresh, stale, missing or incomplete, and why",
+    "compare": "A run's metrics against a baseline (exit 1 if worse)",
+    "baseline": "Each config under several seeds -> reports/baseline/",
+    "export": "A stage's artifact as CSV files, units in the headers",
+    "clean": "Remove runs and their reports (never reports/baseline/)",
+    "sweep": "Many variants of a config on Dask, with a summary",
+    "runs": "Every run: config, overrides, stage states, metrics",
+    "show": "One run's parameters, stages and metrics",
+    "gc": "Remove stage-cache entries no run holds",
+}
+COMMAND_ORDER = (*STAGE_NAMES, "run", "status", "sweep", "runs", "show", "compare", "baseline", "export", "clean", "gc")
+
+
+class _Command(typer.core.TyperCommand):
+    """A command whose arguments show as their metavar alone, in the usage line and in the list
+    of arguments (RUN, FILE..., [RUN]...), not typer's {RUN} and RUN <str>, and whose help never
+    breaks a line inside a hyphenated name (train-cdmp)."""
+
+    def format_help(self, ctx, formatter) -> None:
+        _unbroken_hyphens()
+        super().format_help(ctx, formatter)
+
+    def collect_usage_pieces(self, ctx) -> list[str]:
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self.get_params(ctx):
+            pieces += [param.display_name_raw] if param.param_type_name == "argument" else param.get_usage_pieces(ctx)
+        return pieces
+
+    def format_options(self, ctx, formatter) -> None:
+        args, opts = [], []
+        for param in self.get_params(ctx):
+            record = param.get_help_record(ctx)
+            if record is not None:
+                if param.param_type_name == "argument":
+                    args.append((param.display_name_raw, record[1]))
+                else:
+                    opts.append(record)
+        for title, rows in (("Arguments", args), ("Options", opts)):
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
+
+
+def _arrange() -> None:
+    """Give each command its summary in the list and our help layout (_Command), and put the
+    commands in COMMAND_ORDER."""
+    for info in app.registered_commands:
+        info.cls = _Command
+        summary = SUMMARIES[info.name]
+        if info.name in STAGE_NAMES:
+            kinds = _kinds(info.name)
+            label = "Toy and arm" if len(kinds) == 2 else f"{LABELS[kinds[0]].split()[0]} only"
+            output = next(s.output for stages in PIPELINES.values() for s in stages if s.name == info.name)
+            summary = f"{label}: {summary} ({output})"
+        info.short_help = summary
+    app.registered_commands.sort(key=lambda info: COMMAND_ORDER.index(info.name))
+
+
+_arrange()
 
 
 def main() -> None:  # console-script entry point

@@ -21,6 +21,18 @@ report files are staged as temp files and published together, or not at all. Rea
 through ``reading``, the one place where a file that is not what belongs there (not a regular
 file, unreadable, not HDF5, damaged) becomes a one-line StageOrderError naming it.
 
+Reading an artifact from Python takes one line: ``load`` returns every dataset as a numpy array
+with its unit, through ``Artifact`` (so a damaged or incomplete file is refused with one line)::
+
+    from pipeline.artifacts import load; data = load("runs/toy/cdmp.h5")
+    values, unit = data["rollouts/fajen/x"]          # an ndarray (201, 2) and "m"
+
+pandas cannot open these files itself (``pd.read_hdf`` needs PyTables, and the layout is plain
+h5py datasets, not a pandas store); make a DataFrame per dataset instead, e.g.
+``pd.DataFrame(data["rollouts/fajen/x"][0], columns=["x_0", "x_1"])``, or write the CSV files
+`lamic export RUN STAGE --csv DIR` makes (pipeline/export.py: one per dataset, units in the
+header) and ``pd.read_csv`` them.
+
 numpy and h5py are imported by the functions that use them, not with this module: the CLI imports
 it for every command, and `lamic --help` needs neither (issue 13, a fast start).
 """
@@ -43,10 +55,11 @@ from pipeline.errors import LamicError, StageOrderError
 if TYPE_CHECKING:
     import numpy as np
 
-SCHEMA = 1
+SCHEMA = 2  # 2: the content hash leaves out the run name (the stage cache), artifacts record their code
 TMP_MARK = ".tmp-"
 # Provenance, not content: a rerun with another seed that draws nothing yields the same content.
-_NOT_CONTENT = {"created_utc", "lamic_version", "seed", "complete", "content_sha256"}
+# Nor is the run's name: equal computations in two runs have equal content (the stage cache).
+_NOT_CONTENT = {"created_utc", "lamic_version", "seed", "complete", "content_sha256", "run"}
 # Test hook: when set to a path, a writer creates that file half-way through writing its temp file
 # and then waits, so tests can interrupt a stage at a known point. Unset in normal use.
 HOLD_ENV = "LAMIC_TEST_HOLD_WRITE"
@@ -1094,3 +1107,29 @@ def artifact_configs(folder: Path) -> dict:
         except (StageOrderError, *_READ_ERRORS):
             continue  # a damaged artifact says nothing about parameters
     return merged
+
+
+def load(path: Path | str, stage: str | None = None) -> dict[str, tuple[np.ndarray, str]]:
+    """Every dataset of an artifact, by its slash-separated name (sorted), as (values, unit):
+    ``values, unit = load("runs/toy/cdmp.h5")["rollouts/fajen/x"]``.
+
+    ``stage`` is the stage that wrote it; by default the one whose artifact has the file's name
+    (cdmp.h5 -> train-cdmp), so a renamed copy needs it given. The file is read through
+    ``Artifact``: one missing, incomplete, of another stage or damaged is a LamicError (a
+    StageOrderError) naming it, never a traceback. Whether the content is still what was written
+    (``Artifact.content_hash`` against its ``content_sha256``) is not checked here.
+    """
+    path = Path(path)
+    if stage is None:
+        from pipeline.stages import PIPELINES
+
+        by_file = {s.output: s.name for stages in PIPELINES.values() for s in stages}
+        if path.name not in by_file:
+            raise LamicError(f"{path}: not the name of a stage's artifact ({', '.join(sorted(by_file))}); "
+                             f"name the stage that wrote it: load(path, stage='train-cdmp')")
+        stage = by_file[path.name]
+    art = Artifact(path, stage)
+    names = art.dataset_names()
+    with reading(art.path, stage, art._identity) as f:
+        ranks = {name: len(f[name].shape or ()) for name in names}
+    return {name: (art.array(name, (None,) * ranks[name]), art.units(name)) for name in names}

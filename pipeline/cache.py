@@ -157,9 +157,8 @@ class Cache:
                     continue
         return out
 
-    def collect(self, runs: list[Path]) -> list[str]:
-        """Remove every entry no artifact of the run folders ``runs`` holds (by content hash), and
-        temp folders of writers interrupted over an hour ago; the keys removed."""
+    def unused(self, runs: list[Path]) -> list[str]:
+        """The keys of the entries no artifact of the run folders ``runs`` holds (by content)."""
         from pipeline.stages import PIPELINES
 
         writer = {stage.output: stage.name for stages in PIPELINES.values() for stage in stages}
@@ -170,11 +169,14 @@ class Cache:
                     used.add(Artifact(path, writer.get(path.name, "")).attrs.get("content_sha256"))
                 except (OSError, StageOrderError):
                     continue
-        removed = []
-        for k, record in self.entries().items():
-            if record.get("content") not in used:
-                shutil.rmtree(self.path(k), ignore_errors=True)
-                removed.append(k)
+        return [k for k, record in self.entries().items() if record.get("content") not in used]
+
+    def collect(self, runs: list[Path]) -> list[str]:
+        """Remove every entry no artifact of the run folders ``runs`` holds, and the temp folders
+        of writers interrupted over an hour ago; the keys removed."""
+        removed = self.unused(runs)
+        for k in removed:
+            shutil.rmtree(self.path(k), ignore_errors=True)
         for stray in self.folder.glob("tmp-*"):
             try:
                 if time.time() - stray.stat().st_mtime > 3600:
@@ -198,6 +200,7 @@ class Cache:
             attrs={k: v for k, v in art.attrs.items() if k not in WRITTEN_BY_LAMIC},
             files={rel: p.read_bytes() for rel, p in files.items()},
             summary=f"reused from the stage cache (computed by run {record.get('computed_by', '?')})",
+            reused_from=str(record.get("computed_by", "?")),
         )
 
 

@@ -21,6 +21,7 @@ import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, model_validator
 
 from pipeline.errors import LamicError
+from pipeline.names import RULE, RUN_NAME
 
 # --------------------------------------------------------------------------------------------
 # Bounds
@@ -353,12 +354,9 @@ Seed = Annotated[int, Field(ge=0, le=MAX_SEED)]
 Point = Annotated[list[Coordinate], Field(min_length=2, max_length=3)]
 
 
-_RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
-
-
 def _run_name(name: str) -> str:
-    if not _RUN_NAME.fullmatch(name):
-        raise ValueError("a run name is 1-64 letters, digits, '_' or '-', starting with a letter or digit (no '/' or '..')")
+    if not RUN_NAME.fullmatch(name):
+        raise ValueError(f"a run name is {RULE}")
     return name
 
 
@@ -917,7 +915,8 @@ KINDS = {"demos": {"synthetic": SyntheticDemos, "file": FileDemos}}
 
 
 def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
-    """Apply ``section.key=value`` overrides to a raw config; values are parsed as YAML. An
+    """Apply ``section.key=value`` overrides to a raw config; values are parsed as YAML. A key may
+    index into a list (``obstacle.position.2=0.3``). An
     override of a KINDS section's kind to another kind keeps of the section only the keys that
     kind has, and those set by an earlier override."""
     set_by_user: set[tuple[str, ...]] = set()
@@ -930,11 +929,15 @@ def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
             raise LamicError(f"--set {clip(key)}: a key of {len(path)} parts; at most {MAX_DEPTH} allowed")
         node = raw
         for i, part in enumerate(path[:-1]):
-            child = node.setdefault(part, {})
-            if not isinstance(child, dict):
+            child = _element(node, part, item, path[:i]) if isinstance(node, list) else node.setdefault(part, {})
+            if not isinstance(child, (dict, list)):
                 raise LamicError(f"--set {echo(item)}: {clip('.'.join(path[: i + 1]))} is not a section")
             node = child
         value = parse_yaml(text, f"--set {clip(key)}")
+        if isinstance(node, list):  # one element of a list: obstacle.position.0=0.3
+            _element(node, path[-1], item, path[:-1])
+            node[int(path[-1])] = value
+            continue
         if len(path) == 2 and path[1] == "kind" and path[0] in KINDS and node.get("kind") != value:
             model = KINDS[path[0]].get(value) if isinstance(value, str) else None
             if model is not None:
@@ -943,6 +946,14 @@ def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
         node[path[-1]] = value
         set_by_user.add(tuple(path))
     return raw
+
+
+def _element(items: list, part: str, item: str, where: list[str]):
+    """Element ``part`` (a 0-based index) of a list an override reaches into."""
+    if not (part.isdigit() and int(part) < len(items)):
+        raise LamicError(f"--set {echo(item)}: {clip('.'.join(where))} is a list of {len(items)}; "
+                         f"index it by 0 to {len(items) - 1}")
+    return items[int(part)]
 
 
 def _describe(err: ValidationError, source: str) -> str:

@@ -107,7 +107,7 @@ def imported_overrides(paths: Paths) -> list[str]:
 
 def remember_import(paths: Paths, overrides: list[str], file: Path) -> None:
     """Record that the run's demos are imported from ``file`` by ``overrides`` (under ``locked``)."""
-    record = {"overrides": overrides, "file": str(file), "sha256": _file_hash(file)}
+    record = {"overrides": overrides, "file": str(file.resolve()), "sha256": _file_hash(file)}
     artifacts.write_file_atomic(paths.runs / IMPORT, (json.dumps(record, indent=2) + "\n").encode())
 
 

@@ -342,12 +342,12 @@ def written(run: str = "icub_transport") -> tuple[dict, int]:
 @pytest.mark.parametrize(
     ("sets", "expected"),
     [
-        (["demos.dt=0.01"], {"dt": 0.01, "margin": 0.0}),
+        (["demos.dt=0.01"], {"dt": 0.01, "margin": 0.02}),
         (["demos.dt=0.01", "demos.margin=0.01"], {"dt": 0.01, "margin": 0.01}),
-        (["demos.margin=0.02", "demos.dt=0.04"], {"dt": 0.04, "margin": 0.02}),
-        (["demos.dt=0.05", "demos.dt=0.01"], {"dt": 0.01, "margin": 0.0}),  # in order: the last wins
-        ([" demos.dt = 0.01"], {"dt": 0.01, "margin": 0.0}),
-        ([], {"dt": 0.02, "margin": 0.0}),  # FileDemos' defaults, not the synthetic section's
+        (["demos.margin=0.03", "demos.dt=0.04"], {"dt": 0.04, "margin": 0.03}),
+        (["demos.dt=0.05", "demos.dt=0.01"], {"dt": 0.01, "margin": 0.02}),  # in order: the last wins
+        ([" demos.dt = 0.01"], {"dt": 0.01, "margin": 0.02}),
+        ([], {"dt": 0.02, "margin": 0.02}),  # the config's dt and margin: a kind switch keeps the keys both kinds have
     ],
     ids=["dt", "dt and margin", "margin then dt", "dt twice", "spaces", "none"],
 )

@@ -110,7 +110,7 @@ def test_a_fresh_stage_is_skipped_unless_forced(done):
         ["--set", "train_cdmp.dt=-1"],
         ["--set", "train_cdmp.fields.fajen.beta=0"],
         ["--set", "train_cdmp.unknown=1"],
-        ["--set", "run.name=a/b"],
+        ["--set", "run.name=a/b/c"],
         ["--set", "demos.duration=abc"],
     ],
 )

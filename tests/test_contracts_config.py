@@ -323,7 +323,7 @@ def test_arm_rules():
 @pytest.mark.parametrize(
     ("name", "ok"),
     [("a", True), ("A" * 64, True), ("toy-2_b", True), ("9lives", True), ("A" * 65, False), ("_x", False),
-     ("-x", False), ("a/b", False), ("..", False), ("", False), ("a.b", False), ("a b", False)],
+     ("-x", False), ("a/b", True), ("a/b/c", False), ("/a", False), ("a/", False), ("..", False), ("", False), ("a.b", False), ("a b", False)],
 )
 def test_run_names(name, ok):
     if ok:

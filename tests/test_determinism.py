@@ -26,11 +26,22 @@ def run_in(folder: Path, *extra: str) -> dict[str, str]:
     return {s: Artifact(folder / "runs" / "icub_transport" / f, s).content_hash() for s, f in STAGES.items()}
 
 
+def without_provenance(text: str) -> str:
+    """A report without its provenance block, whose date is the one thing that differs by design."""
+    head, sep, rest = text.partition("Provenance")
+    assert sep, "the report has no provenance block"
+    return head + rest[rest.index("Made: ") + len("Made: 2026-01-01T00:00:00+00:00"):]
+
+
 def test_the_same_config_twice_gives_identical_metrics_and_datasets(tmp_path):
     first, second = run_in(tmp_path / "a"), run_in(tmp_path / "b")
-    assert first == second
-    metrics = [(tmp_path / d / "reports" / "icub_transport" / "metrics.json").read_bytes() for d in ("a", "b")]
-    assert metrics[0] == metrics[1]
+    assert {s: h for s, h in first.items() if s != "report"} == {s: h for s, h in second.items() if s != "report"}
+    reports = [tmp_path / d / "reports" / "icub_transport" for d in ("a", "b")]
+    assert (reports[0] / "metrics.json").read_bytes() == (reports[1] / "metrics.json").read_bytes()
+    figures = sorted(p.name for p in reports[0].iterdir() if p.suffix != ".md" and p.suffix != ".html")
+    assert figures and all((reports[0] / f).read_bytes() == (reports[1] / f).read_bytes() for f in figures)
+    for page in ("report.md", "report.html"):
+        assert without_provenance((reports[0] / page).read_text()) == without_provenance((reports[1] / page).read_text())
 
 
 def test_a_seed_change_reaches_only_the_stochastic_stages_and_those_downstream(tmp_path, monkeypatch):

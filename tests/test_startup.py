@@ -23,7 +23,7 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline import artifacts
+from pipeline import artifacts, runner
 from pipeline.artifacts import Data, write_artifact
 from pipeline.config import load_config, section_dump
 from pipeline.stages import TOY
@@ -111,6 +111,7 @@ def test_status_loads_the_store_and_the_config_but_no_stage_core_robot_or_plotti
         inputs={},
         seed=config.run.seed,
         datasets={"t": Data(np.linspace(0.0, 1.0, 5), "s"), "x": Data(np.ones((5, 2)), "m"), "n": Data(np.int64(5), "1")},
+        attrs=runner.code_attrs(demos),
     )
     code, out, packages, modules = run_audited("status", "--config", "configs/toy.yaml", cwd=tmp_path)
     lines = out.splitlines()

@@ -29,6 +29,7 @@ class StageResult:
     files: dict[str, bytes] = field(default_factory=dict)
     summary: str = ""
     warnings: list[str] = field(default_factory=list)
+    reused_from: str = ""  # the run that computed it, when it came from the stage cache
 
 
 # run(config, inputs by stage name, the stage's random generator, reports folder) -> StageResult
