@@ -792,6 +792,31 @@ def _duration(seconds: float) -> str:
     return f"{minutes} min {secs:02d} s" if minutes else f"{secs} s"
 
 
+@app.command("runs")
+@_guarded
+def runs_command(
+    csv: Annotated[bool, typer.Option("--csv", help="Print CSV with every metric (pandas.read_csv reads it) instead of a table.")] = False,
+):
+    """List every run under runs/ (a sweep's variants as <sweep>/<variant>): its config and
+    overrides, the state of its stages and key metrics. Reads runs/ and reports/; writes nothing."""
+    from pipeline import catalog
+
+    frame = catalog.runs(Path("."), every_metric=csv)
+    typer.echo(frame.to_csv(index=False) if csv else catalog.format_table(frame), nl=not csv)
+
+
+@app.command("show")
+@_guarded
+def show_command(
+    run: Annotated[str, typer.Argument(metavar="RUN", help="The run (a sweep's variant as <sweep>/<variant>).", autocompletion=_complete_run)],
+):
+    """Print one run's parameters (config, overrides, the resolved sections it reads), its stages
+    with their state and reason, and its metrics. Reads runs/RUN/ and reports/RUN/; writes nothing."""
+    from pipeline import catalog
+
+    typer.echo(catalog.show(Path("."), _run_name(run)))
+
+
 @app.command("gc")
 @_guarded
 def gc_command(

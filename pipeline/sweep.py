@@ -293,7 +293,7 @@ def plan(sweep: Sweep, root: Path) -> list[tuple[Variant, dict[str, str]]]:
         try:
             config = load_config(sweep.base, list(variant.overrides))
             states = runner.statuses(config, runner.Paths(root, config.run.name), until=sweep.until)
-            todo = {name: f"{s.state}: {s.reason}" for name, s in states.items() if not s.fresh}
+            todo = {name: s.state if s.state == "missing" else f"{s.state}: {s.reason}" for name, s in states.items() if not s.fresh}
         except LamicError as err:
             todo = {"(refused)": str(err)}
         out.append((variant, todo))
