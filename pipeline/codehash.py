@@ -12,7 +12,9 @@ Snakemake apply to a step's code, made blind to what cannot change a result.
 
 Parsing the ~50 files takes 0.15 s, half of `lamic status`'s budget, so each file's result is kept
 in pipeline/__pycache__/lamic-code.json under the sha256 of its bytes (content, never a time,
-decides), written atomically; where that folder cannot be written, nothing is cached.
+decides), written atomically; where that folder cannot be written, nothing is cached. Within one
+process, a file whose inode, size and modification time are those it had when it was read is not
+read again (`lamic runs` asks for every stage of every run).
 """
 
 from __future__ import annotations
@@ -71,21 +73,43 @@ def _module_file(root: Path, dotted: str) -> Path | None:
     return None
 
 
+# In this process, each file's result by its (inode, size, mtime): `lamic runs` asks for the code of
+# every stage of every run, and a file unchanged since it was last read needs no reading.
+_STAT_MEMO: dict[Path, tuple[tuple[int, int, int], tuple[str, list[str]]]] = {}
+
+
 class _Cache:
-    """Each file's (code hash, imports) by the sha256 of its bytes, in one JSON file."""
+    """Each file's (code hash, imports) by the sha256 of its bytes, in one JSON file (read only
+    when a file is not in this process's memo)."""
 
     def __init__(self, path: Path):
         self.path = path
         self.dirty = False
         self.used: set[str] = set()
-        try:
-            self.entries = json.loads(path.read_text())
-            if not isinstance(self.entries, dict):
-                self.entries = {}
-        except (OSError, ValueError):
-            self.entries = {}
+        self._entries: dict | None = None
+
+    @property
+    def entries(self) -> dict:
+        if self._entries is None:
+            try:
+                self._entries = json.loads(self.path.read_text())
+            except (OSError, ValueError):
+                self._entries = {}
+            if not isinstance(self._entries, dict):
+                self._entries = {}
+        return self._entries
 
     def parsed(self, path: Path) -> tuple[str, list[str]]:
+        info = path.stat()
+        stamp = (info.st_ino, info.st_size, info.st_mtime_ns)
+        memo = _STAT_MEMO.get(path)
+        if memo is not None and memo[0] == stamp:
+            return memo[1]
+        result = self._parsed(path)
+        _STAT_MEMO[path] = (stamp, result)
+        return result
+
+    def _parsed(self, path: Path) -> tuple[str, list[str]]:
         source = path.read_bytes()
         key = hashlib.sha256(source).hexdigest()
         self.used.add(key)
@@ -94,13 +118,13 @@ class _Cache:
             entry = list(_parse(source, path))
             self.entries[key] = entry
             self.dirty = True
-        return entry[0], entry[1]
+        return entry[0], list(entry[1])
 
     def save(self) -> None:
         if not self.dirty:
             return
         if len(self.entries) > MAX_ENTRIES:  # old versions of edited files: keep what is in use
-            self.entries = {k: v for k, v in self.entries.items() if k in self.used}
+            self._entries = {k: v for k, v in self.entries.items() if k in self.used}
         tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
         try:
             self.path.parent.mkdir(exist_ok=True)

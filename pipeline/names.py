@@ -14,21 +14,34 @@ PART = r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}"
 RUN_NAME = re.compile(rf"{PART}(/{PART})?")
 RULE = ("1-64 letters, digits, '_' or '-', starting with a letter or digit, or a sweep's "
         "<sweep>/<variant>, two such names (no other '/', no '..')")
-SWEEP_FILES = {"summary.csv", "summary.html"}
+NOT_RUN_FILES = {".lock", "summary.csv", "summary.html"}  # a run's lock alone, or a sweep's summary
 
 
 def run_names(base: Path) -> list[str]:
-    """The runs whose folders are under ``base`` (runs/ or reports/): each folder that holds a
-    file of its own, and each variant folder of a sweep (a folder under a folder), by name."""
+    """The runs whose folders are under ``base`` (runs/ or reports/), sorted: each folder that
+    holds a file lamic wrote for a run (an artifact, the run's records, a report), and inside a
+    folder holding no such file (a sweep), each subfolder that does, as <sweep>/<variant>.
+    runs/.cache/, other dot-folders and names that are no run names are skipped."""
     out = []
     for folder in _folders(base):
-        if any(p.is_file() and p.name not in SWEEP_FILES for p in folder.iterdir()):
+        if _holds_run(folder):
             out.append(folder.name)
-        out += [f"{folder.name}/{sub.name}" for sub in _folders(folder)]
-    return sorted(out)
+        else:
+            out += [f"{folder.name}/{sub.name}" for sub in _folders(folder) if _holds_run(sub)]
+    return out
+
+
+def _holds_run(folder: Path) -> bool:
+    try:
+        return any(p.is_file() and p.name not in NOT_RUN_FILES for p in folder.iterdir())
+    except OSError:
+        return False
 
 
 def _folders(base: Path) -> list[Path]:
-    if not base.is_dir() or base.is_symlink():
+    """The subfolders whose names are run names (no dot-folder), not symbolic links, by name."""
+    try:
+        entries = list(base.iterdir()) if base.is_dir() and not base.is_symlink() else []
+    except OSError:
         return []
-    return sorted(p for p in base.iterdir() if p.is_dir() and not p.is_symlink() and re.fullmatch(PART, p.name))
+    return sorted(p for p in entries if p.is_dir() and not p.is_symlink() and re.fullmatch(PART, p.name))

@@ -1,0 +1,307 @@
+"""A sweep's results in one table and one page: reports/<sweep>/summary.csv and summary.html.
+
+``table`` gathers one row per variant of a sweep (pipeline.sweep): its swept values and its
+metrics, read from reports/<sweep>/<variant>/metrics.json. ``write`` publishes the table as CSV,
+for pandas, and as a self-contained HTML page (figures inline as PNG data URIs, in the style of
+pipeline.report.document) that shows:
+
+* the table (the metrics that vary over the sweep; the constant ones in one sentence below it);
+* one figure per swept parameter that takes more than one value: a grid of small panels, one per
+  metric that varies among the variants that succeeded (at most MAX_PANELS), each the metric
+  against the parameter: a line through the mean over seeds with the seeds' range (min to max) as
+  error bars and each variant as a faint dot, one line per combination of the other swept
+  parameters (at most MAX_LINES; beyond that, one line averaged over them);
+* for a sweep of exactly two swept numeric parameters with several values each, one figure of
+  heat maps, one panel per varying metric, each cell the mean over seeds, annotated.
+
+So a sweep's page holds at most (number of swept parameters + 1) figures, however many metrics
+its pipeline writes. Failed variants, and those without metrics, are in the table (with their
+error) and in no figure.
+
+matplotlib is imported by ``write`` only, so that `lamic --help` does not load it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from pipeline.errors import LamicError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+OK, FAILED, NO_METRICS = "ok", "failed", "missing metrics"
+MAX_PANELS = 48  # metrics shown per figure; the arm writes 37, the toy 14
+MAX_LINES = 6  # lines per panel (combinations of the other parameters) before they are averaged
+MAX_ANNOTATED = 100  # heat-map cells annotated with their value; beyond, the colour alone
+COLUMNS = 4  # panels per row of a figure
+DPI = 90  # the page is read on screen; 4 panels of 2.9 in fill its 1100 px
+
+
+# --- The table -----------------------------------------------------------------------------------
+
+
+def table(root: Path, variants: list[dict]) -> pd.DataFrame:
+    """One row per variant, in the order given, with the columns
+
+    * ``variant``: the variant's name; ``run``: its run, ``<sweep>/<variant>``; ``seed``: run.seed;
+    * one column per swept key, its value in that variant; a key whose values are lists (such as
+      obstacle.position) is split into one numeric column per element, ``key[0]``, ``key[1]``, ...;
+    * ``status``: "ok" (it ran and has metrics), "failed" (it raised: see ``error``) or
+      "missing metrics" (no reports/<run>/metrics.json, or one that cannot be read: see ``error``);
+    * ``error``: what failed, or empty;
+    * every metric of any variant, in the order the metrics files list them, NaN where a variant
+      has no such metric.
+    """
+    import pandas as pd
+
+    from pipeline.compare import read_metrics
+
+    keys = _swept_columns(variants)
+    rows = []
+    for variant in variants:
+        row = {"variant": variant["name"], "run": variant["run"], "seed": variant.get("seed")}
+        row.update(_values(variant.get("values", {}), keys))
+        values, error = {}, variant.get("error") or None
+        path = Path(root) / "reports" / variant["run"] / "metrics.json"
+        if error is not None:
+            status = FAILED
+        elif not path.exists():
+            status, error = NO_METRICS, f"no {path.relative_to(root)}"
+        else:
+            try:
+                values, status = read_metrics(path), OK
+            except LamicError as err:
+                status, error = NO_METRICS, str(err)
+        rows.append({**row, "status": status, "error": error, **values})
+    metrics = list(dict.fromkeys(k for row in rows for k in row if k not in {*keys, *_FIXED}))
+    return pd.DataFrame(rows, columns=["variant", "run", "seed", *keys, "status", "error", *metrics])
+
+
+_FIXED = ("variant", "run", "seed", "status", "error")
+
+
+def _swept_columns(variants: list[dict]) -> list[str]:
+    """The swept value columns, in the order the keys first appear: ``key``, or ``key[i]`` for
+    each element of a key that any variant gives a list (as many as the longest list)."""
+    lengths: dict[str, int | None] = {}  # None: a scalar key
+    for variant in variants:
+        for key, value in variant.get("values", {}).items():
+            if isinstance(value, (list, tuple)):
+                lengths[key] = max(lengths.get(key) or 0, len(value))
+            else:
+                lengths.setdefault(key, None)
+    return [column for key, n in lengths.items() for column in ([key] if n is None else [f"{key}[{i}]" for i in range(n)])]
+
+
+def _values(values: dict, columns: list[str]) -> dict:
+    """A variant's swept values by column (``_swept_columns``); a missing one is NaN."""
+    out = {}
+    for key, value in values.items():
+        if isinstance(value, (list, tuple)):
+            out.update({f"{key}[{i}]": item for i, item in enumerate(value)})
+        elif f"{key}[0]" in columns:  # a scalar where other variants give a list
+            out[f"{key}[0]"] = value
+        else:
+            out[key] = value
+    return {column: out.get(column, math.nan) for column in columns}
+
+
+def parts(frame: pd.DataFrame) -> tuple[list[str], list[str]]:
+    """The swept value columns (between seed and status) and the metric columns (after error)."""
+    columns = list(frame.columns)
+    return columns[columns.index("seed") + 1 : columns.index("status")], columns[columns.index("error") + 1 :]
+
+
+# --- What varies ---------------------------------------------------------------------------------
+
+
+def varying(frame: pd.DataFrame, columns: list[str]) -> list[str]:
+    """The columns that take more than one value in ``frame`` (NaN not counted)."""
+    return [c for c in columns if frame[c].dropna().astype(str).nunique() > 1]
+
+
+def _numeric(column) -> bool:
+    import pandas as pd
+
+    return pd.api.types.is_numeric_dtype(column) and not pd.api.types.is_bool_dtype(column)
+
+
+# --- The page ------------------------------------------------------------------------------------
+
+
+def write(root: Path, sweep: str, variants: list[dict]) -> tuple[Path, Path]:
+    """Write reports/<sweep>/summary.csv (``table``, every metric at full precision) and
+    reports/<sweep>/summary.html (see the module docstring); return their paths. Both are drawn
+    before either is written, and they are published together or not at all."""
+    from pipeline.artifacts import Publication
+
+    frame = table(root, variants)
+    folder = Path(root) / "reports" / sweep
+    page = html(sweep, frame)
+    with Publication() as publication:
+        publication.file(folder / "summary.csv", frame.to_csv(index=False).encode())
+        publication.file(folder / "summary.html", page.encode())
+        publication.commit()
+    return folder / "summary.csv", folder / "summary.html"
+
+
+def html(sweep: str, frame: pd.DataFrame) -> str:
+    """The summary page of a sweep's table."""
+    from pipeline.report.document import html_page
+
+    params, metrics = parts(frame)
+    ok = frame[frame["status"] == OK]
+    moving = varying(ok, [m for m in metrics if ok[m].notna().any()])
+    constant = [m for m in metrics if m not in moving and ok[m].notna().any()]
+    swept = varying(ok, params)
+    counts = frame["status"].value_counts()
+    blocks: list[tuple] = [
+        ("h", f"Sweep {sweep}", 1),
+        ("p", f"{len(frame)} variants: " + ", ".join(f"{counts.get(s, 0)} {s}" for s in (OK, FAILED, NO_METRICS))
+         + ". summary.csv beside this page holds the same table with every metric at full precision."),
+        ("h", "Variants", 2),
+        _table_block(frame, params, moving),
+    ]
+    if constant:
+        blocks.append(("p", "The same in every variant that succeeded: "
+                       + ", ".join(f"{m} = {_number(ok[m].dropna().iloc[0])}" for m in constant) + "."))
+    if not moving or not swept:
+        why = ("no variant succeeded" if ok.empty else
+               f"no {'metric' if not moving else 'swept parameter'} varies among the variants that succeeded")
+        blocks.append(("p", f"No figures: {why}."))
+        return html_page(f"Sweep {sweep}", blocks)
+    shown = moving[:MAX_PANELS]
+    if len(moving) > MAX_PANELS:
+        blocks.append(("p", f"Figures show the first {MAX_PANELS} of the {len(moving)} metrics that vary; summary.csv has them all."))
+    for param in swept:
+        others = [p for p in swept if p != param]
+        png, averaged = _against(ok, param, others, shown)
+        over = f"seeds and the {averaged} combinations of {', '.join(others)}" if averaged else "seeds"
+        caption = (f"Each metric against {param}: the line joins the means over {over}, the bars span their range "
+                   f"(min to max), each dot is one variant")
+        if others and not averaged:
+            caption += f"; one line per value of {', '.join(others)}"
+        blocks += [("h", f"Against {param}", 2), ("figure", f"against_{_slug(param)}.png", caption + ".", png)]
+    if len(swept) == 2 and all(_numeric(ok[p]) for p in swept):
+        a, b = swept
+        blocks += [
+            ("h", f"Heat maps over {a} and {b}", 2),
+            ("figure", "heatmaps.png", f"Heat map of each metric over {a} (x) and {b} (y): each cell the mean over "
+             "seeds, blank where no variant succeeded.", _heat_maps(ok, a, b, shown)),
+        ]
+    return html_page(f"Sweep {sweep}", blocks)
+
+
+def _table_block(frame: pd.DataFrame, params: list[str], metrics: list[str]) -> tuple:
+    columns = ["variant", "seed", *params, "status", "error", *metrics]
+    rows = [[_number(v) for v in row] for row in frame[columns].itertuples(index=False)]
+    return ("table", columns, rows)
+
+
+def _number(value) -> str:
+    """A cell: a number to 4 significant digits, nothing for NaN or None."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, float):
+        return format(value, ".4g")
+    return str(value)
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in name).strip("_")
+
+
+# --- Figures -------------------------------------------------------------------------------------
+
+
+def _grid(n: int, width: float = 2.9, height: float = 2.3):
+    """A figure of n small panels, COLUMNS to a row; the unused panels hidden."""
+    from pipeline.report.drawing import plt
+
+    cols = min(COLUMNS, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), dpi=DPI, squeeze=False)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n])
+
+
+def _positions(column) -> tuple[dict, list[str] | None]:
+    """Where each value of a parameter goes on the x axis: a number at itself, any other value
+    at its rank among the sorted values (then the tick labels are returned too)."""
+    values = sorted(column.dropna().unique(), key=str) if not _numeric(column) else sorted(column.dropna().unique())
+    if _numeric(column):
+        return {v: float(v) for v in values}, None
+    return {v: float(k) for k, v in enumerate(values)}, [str(v) for v in values]
+
+
+def _against(ok: pd.DataFrame, param: str, others: list[str], metrics: list[str]) -> tuple[bytes, int]:
+    """The figure of every metric against ``param``; also how many combinations of the other
+    parameters were averaged into one line (0 when each has its own)."""
+    from pipeline.report import drawing
+
+    where, labels = _positions(ok[param])
+    ok = ok[ok[param].notna()].assign(_x=lambda f: f[param].map(where))
+    groups = list(ok.groupby(others, dropna=False, sort=True)) if others else [((), ok)]
+    averaged = len(groups) if len(groups) > MAX_LINES else 0
+    if averaged:
+        groups = [((), ok)]
+    fig, axes = _grid(len(metrics))
+    colours = drawing.plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, metric in zip(axes, metrics):
+        for k, (key, part) in enumerate(groups):
+            colour = colours[k % len(colours)]
+            part = part[part[metric].notna()]
+            if part.empty:
+                continue
+            stats = part.groupby("_x")[metric].agg(["mean", "min", "max"])
+            ax.plot(part["_x"], part[metric], ".", color=colour, alpha=0.3, ms=4)
+            label = ", ".join(f"{o}={_number(v)}" for o, v in zip(others, key if isinstance(key, tuple) else (key,)))
+            # vlines rather than errorbar: a third of the drawing time, for the same bars without caps
+            ax.vlines(stats.index, stats["min"], stats["max"], color=colour, lw=1)
+            ax.plot(stats.index, stats["mean"], "o-", color=colour, ms=3, lw=1, label=label or None)
+        ax.set_title(metric, fontsize=8)
+        ax.set_xlabel(param, fontsize=7)
+        ax.tick_params(labelsize=7)
+        if labels is not None:
+            ax.set_xticks(range(len(labels)), labels, rotation=30)
+        elif len(where) <= 6:  # a few values: tick each one, as the sweep named it
+            ax.set_xticks(list(where.values()), [_number(v) for v in where])
+    top = 1.0
+    if len(groups) > 1:
+        handles, names = axes[0].get_legend_handles_labels()
+        fig.legend(handles, names, loc="upper center", ncol=min(len(names), 3), fontsize=7, frameon=False)
+        top = 1.0 - 0.35 * math.ceil(len(names) / 3) / fig.get_figheight()
+    drawing.tight_layout(fig, rect=(0, 0, 1, top))
+    return drawing.png(fig), averaged
+
+
+def _heat_maps(ok: pd.DataFrame, a: str, b: str, metrics: list[str]) -> bytes:
+    """One heat map per metric over parameters a (x) and b (y): the mean over seeds per cell."""
+    import numpy as np
+
+    from pipeline.report import drawing
+
+    fig, axes = _grid(len(metrics), width=3.1, height=2.6)
+    for ax, metric in zip(axes, metrics):
+        grid = ok.pivot_table(index=b, columns=a, values=metric, aggfunc="mean", dropna=False).sort_index().sort_index(axis=1)
+        values = grid.to_numpy(dtype=float)
+        image = ax.imshow(np.ma.masked_invalid(values), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(grid.shape[1]), [_number(v) for v in grid.columns], fontsize=6, rotation=45)
+        ax.set_yticks(range(grid.shape[0]), [_number(v) for v in grid.index], fontsize=6)
+        ax.set_xlabel(a, fontsize=7)
+        ax.set_ylabel(b, fontsize=7)
+        ax.set_title(metric, fontsize=8)
+        if values.size > MAX_ANNOTATED:  # too many cells to read a number in each: a colour bar instead
+            fig.colorbar(image, ax=ax, fraction=0.05, pad=0.03).ax.tick_params(labelsize=6)
+        else:
+            low, high = np.nanmin(values), np.nanmax(values)
+            for (i, j), value in np.ndenumerate(values):
+                if np.isfinite(value):
+                    dark = high > low and (value - low) / (high - low) < 0.5  # viridis is dark at its low end
+                    ax.text(j, i, format(value, ".3g"), ha="center", va="center", fontsize=6, color="white" if dark else "black")
+    drawing.tight_layout(fig)
+    return drawing.png(fig)
