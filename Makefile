@@ -26,7 +26,7 @@ STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce compare baseline gate sensitivity mutants bench clean
+.PHONY: install test reproduce reproduce-sweeps compare baseline gate sensitivity mutants bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	@echo "installing lamic and its dependencies into $(VENV) from requirements.lock (a few minutes the first time)"
@@ -115,6 +115,17 @@ mutants: $(MUT_STAMP)
 # Every run folder under runs/ and reports/ (`lamic clean --all`), never reports/baseline/ (the
 # committed baselines); refused while a lamic process uses a run. Without .venv there is no lamic
 # to ask, and find removes the same folders.
+# The shipped sweeps (issue 16), each on a local Dask cluster with its summary in
+# reports/<sweep>/summary.csv and summary.html. Not part of `make reproduce`: the arm sweep is 27
+# runs. A second call computes nothing; SCHEDULER=tcp://host:8786 runs them on an existing cluster.
+SWEEPS ?= obstacles toy_setup
+SCHEDULER ?=
+reproduce-sweeps: $(STAMP)
+	@for sweep in $(SWEEPS); do \
+		$(LAMIC) sweep configs/sweeps/$$sweep.yaml $(Q) $(if $(SCHEDULER),--scheduler $(SCHEDULER),) || exit $$?; \
+	done
+	@echo "summaries written: $(foreach s,$(SWEEPS),reports/$(s)/summary.html)"
+
 clean:
 	@if [ -x $(LAMIC) ]; then $(LAMIC) clean --all; \
 	else find runs reports -mindepth 1 -maxdepth 1 -type d -name '[A-Za-z0-9]*' ! -path reports/baseline -exec rm -rf {} + 2>/dev/null; true; fi
@@ -122,3 +133,4 @@ clean:
 # Benchmarks (never part of the tests): prints the table BENCHMARKS.md quotes
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py
+	$(BIN)/python benchmarks/bench_sweep.py
