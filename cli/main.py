@@ -762,7 +762,7 @@ def sweep_command(
     results = sweep.run(plan, root, scheduler=scheduler, workers=workers, on_done=None if quiet else _sweep_progress)
     order = {v.run: i for i, v in enumerate(variants)}
     results.sort(key=lambda item: order[item[0].run])
-    csv_path, html_path = summary.write(root, plan.name, sweep.variants_table(results))
+    csv_path, html_path = summary.write(root, plan.name, sweep.variants_table(results), list(plan.metrics))
     computed = sum(len(r["computed"]) for _, r in results)
     reused = sum(len(r["reused"]) for _, r in results)
     if not quiet:

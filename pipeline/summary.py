@@ -23,6 +23,7 @@ matplotlib is imported by ``write`` only, so that `lamic --help` does not load i
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -53,7 +54,8 @@ def table(root: Path, variants: list[dict]) -> pd.DataFrame:
       "missing metrics" (no reports/<run>/metrics.json, or one that cannot be read: see ``error``);
     * ``error``: what failed, or empty;
     * every metric of any variant, in the order the metrics files list them, NaN where a variant
-      has no such metric.
+      has no such metric, then for each of the paper's claims judged in the metrics file,
+      ``holds: <claim>``: 1 where it holds, 0 where it fails, NaN where it is undecided.
     """
     import pandas as pd
 
@@ -72,7 +74,7 @@ def table(root: Path, variants: list[dict]) -> pd.DataFrame:
             status, error = NO_METRICS, f"no {path.relative_to(root)}"
         else:
             try:
-                values, status = read_metrics(path), OK
+                values, status = {**read_metrics(path), **_claims(path)}, OK
             except LamicError as err:
                 status, error = NO_METRICS, str(err)
         rows.append({**row, "status": status, "error": error, **values})
@@ -81,6 +83,19 @@ def table(root: Path, variants: list[dict]) -> pd.DataFrame:
 
 
 _FIXED = ("variant", "run", "seed", "status", "error")
+
+
+def _claims(path: Path) -> dict[str, float]:
+    """``holds: <claim>`` -> 1.0 / 0.0 / NaN for each verdict of a metrics file (read_metrics has
+    checked the file), so a heat map of it shows where each claim holds."""
+    from pipeline.verdicts import FAILS, HOLDS
+
+    verdicts = json.loads(path.read_text(encoding="utf-8")).get("verdicts", [])
+    out = {}
+    for verdict in verdicts if isinstance(verdicts, list) else []:
+        if isinstance(verdict, dict) and isinstance(verdict.get("claim"), str):
+            out[f"holds: {verdict['claim']}"] = {HOLDS: 1.0, FAILS: 0.0}.get(verdict.get("verdict"), math.nan)
+    return out
 
 
 def _swept_columns(variants: list[dict]) -> list[str]:
@@ -132,7 +147,7 @@ def _numeric(column) -> bool:
 # --- The page ------------------------------------------------------------------------------------
 
 
-def write(root: Path, sweep: str, variants: list[dict]) -> tuple[Path, Path]:
+def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None = None) -> tuple[Path, Path]:
     """Write reports/<sweep>/summary.csv (``table``, every metric at full precision) and
     reports/<sweep>/summary.html (see the module docstring); return their paths. Both are drawn
     before either is written, and they are published together or not at all."""
@@ -140,7 +155,7 @@ def write(root: Path, sweep: str, variants: list[dict]) -> tuple[Path, Path]:
 
     frame = table(root, variants)
     folder = Path(root) / "reports" / sweep
-    page = html(sweep, frame)
+    page = html(sweep, frame, focus)
     with Publication() as publication:
         publication.file(folder / "summary.csv", frame.to_csv(index=False).encode())
         publication.file(folder / "summary.html", page.encode())
@@ -148,13 +163,17 @@ def write(root: Path, sweep: str, variants: list[dict]) -> tuple[Path, Path]:
     return folder / "summary.csv", folder / "summary.html"
 
 
-def html(sweep: str, frame: pd.DataFrame) -> str:
-    """The summary page of a sweep's table."""
+def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str:
+    """The summary page of a sweep's table; with ``focus``, its figures show those metrics only
+    (the sweep file's ``metrics``), in that order."""
     from pipeline.report.document import html_page
 
     params, metrics = parts(frame)
     ok = frame[frame["status"] == OK]
     moving = varying(ok, [m for m in metrics if ok[m].notna().any()])
+    missing = [m for m in focus or [] if m not in metrics]
+    if focus:
+        moving = [m for m in focus if m in moving]
     constant = [m for m in metrics if m not in moving and ok[m].notna().any()]
     swept = varying(ok, params)
     counts = frame["status"].value_counts()
@@ -165,6 +184,10 @@ def html(sweep: str, frame: pd.DataFrame) -> str:
         ("h", "Variants", 2),
         _table_block(frame, params, moving),
     ]
+    if missing:
+        blocks.append(("p", "The sweep file names metrics no variant has: " + ", ".join(missing) + "."))
+    if focus:
+        blocks.append(("p", "The figures show the metrics the sweep file names; summary.csv holds every metric."))
     if constant:
         blocks.append(("p", "The same in every variant that succeeded: "
                        + ", ".join(f"{m} = {_number(ok[m].dropna().iloc[0])}" for m in constant) + "."))
@@ -208,6 +231,13 @@ def _number(value) -> str:
     if isinstance(value, float):
         return format(value, ".4g")
     return str(value)
+
+
+def _title(metric: str) -> str:
+    """A panel's title, wrapped to its width (a claim's name is long)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(metric, 40))
 
 
 def _slug(name: str) -> str:
@@ -263,7 +293,7 @@ def _against(ok: pd.DataFrame, param: str, others: list[str], metrics: list[str]
             # vlines rather than errorbar: a third of the drawing time, for the same bars without caps
             ax.vlines(stats.index, stats["min"], stats["max"], color=colour, lw=1)
             ax.plot(stats.index, stats["mean"], "o-", color=colour, ms=3, lw=1, label=label or None)
-        ax.set_title(metric, fontsize=8)
+        ax.set_title(_title(metric), fontsize=8)
         ax.set_xlabel(param, fontsize=7)
         ax.tick_params(labelsize=7)
         if labels is not None:
@@ -294,7 +324,7 @@ def _heat_maps(ok: pd.DataFrame, a: str, b: str, metrics: list[str]) -> bytes:
         ax.set_yticks(range(grid.shape[0]), [_number(v) for v in grid.index], fontsize=6)
         ax.set_xlabel(a, fontsize=7)
         ax.set_ylabel(b, fontsize=7)
-        ax.set_title(metric, fontsize=8)
+        ax.set_title(_title(metric), fontsize=8)
         if values.size > MAX_ANNOTATED:  # too many cells to read a number in each: a colour bar instead
             fig.colorbar(image, ax=ax, fraction=0.05, pad=0.03).ax.tick_params(labelsize=6)
         else:

@@ -69,6 +69,7 @@ class Sweep:
     zipped: dict = field(default_factory=dict)
     seeds: tuple[int, ...] = (0,)
     until: str | None = None
+    metrics: tuple[str, ...] = ()  # the metrics the summary's figures show (all that vary if empty)
     source: str = "the command line"
 
     def variants(self) -> list[Variant]:
@@ -102,15 +103,19 @@ def read(path: Path) -> Sweep:
     """A sweep file: name (default: the file's stem), base (a config, relative to the sweep file),
     set (overrides for every variant: a mapping of key to value, or a list of key=value), grid
     (key -> list of values), zip (key -> list of values, all of one length), seeds (a list, or
-    "0-4"), until (the last stage to run). Unknown keys are refused."""
+    "0-4"), until (the last stage to run), metrics (those the summary's figures show). Unknown
+    keys are refused."""
     from pipeline.config import parse_yaml, read_config
 
     raw = parse_yaml(read_config(path), str(path))
     if not isinstance(raw, dict):
         raise LamicError(f"{path}: a sweep file is a mapping with base, grid, zip, set, seeds and until")
-    unknown = sorted(set(raw) - {"name", "base", "set", "grid", "zip", "seeds", "until"})
+    unknown = sorted(set(raw) - {"name", "base", "set", "grid", "zip", "seeds", "until", "metrics"})
     if unknown:
-        raise LamicError(f"{path}: unknown key {unknown[0]!r}; a sweep file has name, base, set, grid, zip, seeds and until")
+        raise LamicError(f"{path}: unknown key {unknown[0]!r}; a sweep file has name, base, set, grid, zip, seeds, until and metrics")
+    metrics = raw.get("metrics", [])
+    if not (isinstance(metrics, list) and all(isinstance(m, str) for m in metrics)):
+        raise LamicError(f"{path}: metrics: expected a list of metric names (those of reports/<run>/metrics.json)")
     if not isinstance(raw.get("base"), str):
         raise LamicError(f"{path}: base: expected the path of a config file (relative to the sweep file)")
     sets = raw.get("set", [])
@@ -126,6 +131,7 @@ def read(path: Path) -> Sweep:
         zipped=_value_lists(raw.get("zip", {}), f"{path}: zip"),
         seeds=tuple(_seeds(raw.get("seeds", [0]), f"{path}: seeds")),
         until=raw.get("until"),
+        metrics=tuple(metrics),
         source=str(path),
     ))
 

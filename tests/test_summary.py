@@ -50,9 +50,13 @@ def metrics_of(root, name: str) -> dict[str, float]:
 
 def test_table_has_a_row_per_variant_its_split_values_status_and_metrics(root, variants):
     frame = summary.table(root, variants)
-    metrics = list(metrics_of(root, "a"))
+    verdicts = json.loads((root / "reports" / "sw" / "a" / "metrics.json").read_text())["verdicts"]
+    claims = [f"holds: {v['claim']}" for v in verdicts]
+    metrics = [*metrics_of(root, "a"), *claims]
     assert list(frame.columns) == ["variant", "run", "seed", "obstacle.position[0]", "obstacle.position[1]",
                                    "status", "error", *metrics]
+    expected = {"holds": 1.0, "fails": 0.0}
+    assert all(frame.loc[0, f"holds: {v['claim']}"] == expected[v["verdict"]] for v in verdicts if v["verdict"] in expected)
     assert list(frame["status"]) == ["ok"] * 4 + ["failed", "missing metrics"]
     assert frame["obstacle.position[0]"].dtype == float and list(frame["obstacle.position[1]"]) == [0.0, 0.02] * 3
     assert frame.loc[3, "ratio_rmse"] == metrics_of(root, "d")["ratio_rmse"]

@@ -16,3 +16,8 @@ grid:
 seeds: [0, 1, 2]
 # The summary is the sweep's report: a report per variant would add about 3 s each and repeat it.
 until: evaluate
+# What the summary's figures show (summary.csv has every metric): the learned policy's cost, its
+# safety (closest approach with the learned field, and without any field for reference) and the
+# (γ, β) it learned.
+metrics: [final_cost_mean, greedy_min_distance, min_obstacle_distance, min_obstacle_distance_without_field,
+          executed_clearance, learned_gamma, learned_beta]

@@ -13,3 +13,14 @@ grid:
   demos.duration: [0.1, 0.2, 0.4, 0.8]
 seeds: [0]
 until: evaluate
+# The summary's figures: where each claim holds (1) or fails (0), at all and at the paper's
+# magnitudes (the verdicts of reports/<run>/metrics.json), and the two ratios behind them.
+metrics:
+  - "holds: (a) the Procrustes distance prefers Fajen"
+  - "holds: (b) RMSE prefers Khatib"
+  - "holds: (a) and (b) together"
+  - "holds: (a) the Procrustes distance prefers Fajen, at the paper's magnitude"
+  - "holds: (b) RMSE prefers Khatib, at the paper's magnitude"
+  - "holds: (a) and (b) together at the paper's magnitudes"
+  - ratio_procrustes
+  - ratio_rmse
