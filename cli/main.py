@@ -111,10 +111,11 @@ SetOption = Annotated[
         "--set",
         metavar="KEY=VALUE",
         help="Override a config value before validation, the value read as YAML: --set run.name=mine, "
-        "--set obstacle.position=[0.3,0.01] (repeatable, applied in order).",
+        "--set obstacle.position=[0.3,0.01], or one element of a list, --set obstacle.position.0=0.35 "
+        "(repeatable, applied in order).",
     ),
 ]
-ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the output is fresh.")]
+ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the output is fresh, computing it again rather than taking it from the stage cache.")]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bar either).")]
 StageName = Literal[STAGE_NAMES]  # type: ignore[valid-type]  (the choices typer checks --until and STAGE against)
 
@@ -345,8 +346,9 @@ def _stage_command(name: str):
 
 
 FROM_HELP = (
-    "Import recorded demonstrations (CSV or demos.h5) instead of the config's: the same as --set "
-    "demos.kind=file --set demos.path=FILE, which keeps the config's demos.dt and demos.margin. --from "
+    "Arm only. Import recorded demonstrations (CSV or demos.h5) instead of the config's: the same as "
+    "--set demos.kind=file --set demos.path=FILE (but FILE is relative to the working folder, where "
+    "demos.path is relative to the config's), which keeps the config's demos.dt and demos.margin. --from "
     "applies first, then each --set in order; a --set of demos, demos.kind or demos.path would undo "
     "--from and is refused. The import sticks: it is recorded in runs/<run>/import.json, and every "
     "later command on the run uses it, so `lamic run` goes on with these demonstrations."
@@ -389,6 +391,12 @@ def demos_command(
             if runner.forget_import(paths) and not quiet:
                 typer.echo(f"forgot the import of {paths.runs}; demos come from {config} again")
     imported = _from_overrides(from_, sets) if from_ is not None else None
+    if from_ is not None:
+        from pipeline.config import load_config
+
+        if load_config(config, sets).kind != "arm":
+            raise LamicError(f"--from {from_}: {config} is the toy example, whose one demonstration is synthetic "
+                             f"(demos.kind: toy); recorded demonstrations are for the arm")
     _run_named_stage("demos", config, sets, force, quiet, imported, from_)
 
 
@@ -858,7 +866,7 @@ def _main(
 # The command list of `lamic --help`: a one-line summary per command, a stage's after the
 # pipelines that have it and before the artifact it writes; the commands in pipeline order.
 SUMMARIES = {
-    "demos": "synthetic or recorded demonstrations",
+    "demos": "the toy's path; the arm's synthetic or recorded demonstrations",
     "fit": "GMMs over [t, x, xd] and [t, q, qd]",
     "fuse": "GMR in both spaces, fused by null-space IK",
     "train-cdmp": "the (constrained) DMP and its rollouts",

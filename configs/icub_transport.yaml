@@ -6,7 +6,7 @@
 
 run:
   name: icub_transport   # artifacts in runs/icub_transport/, reports in reports/icub_transport/
-  seed: 0                # drives the demonstrations' variations and the GMM initialisation
+  seed: 0                # drives the demonstrations' variations, the GMM initialisation and learn-hyper
 
 robot:
   kind: urdf
@@ -50,7 +50,8 @@ fit:
   components: 5          # the paper's five Gaussians
   max_iter: 300
   tol: 1.0e-7            # stop when the log-likelihood per sample gains less than this
-  reg_covar: 1.0e-6      # added to every covariance's diagonal
+  reg_covar: 1.0e-6      # relative: this times each dimension's variance over all samples is added to
+                         # every covariance's diagonal, so dimensions in s, m, rad and their rates fare alike
   init: kmeans++
 
 fuse:

@@ -8,13 +8,15 @@ Layout of ``runs/<run>/<stage>.h5``:
   (the validated sections as canonical JSON), ``config_sha256``, ``inputs`` (JSON: input file
   name -> content hash), ``seed``, ``lamic_version``, ``created_utc``, ``files`` (JSON: report
   file, relative to reports/<run>/ -> sha256, for stages that also write files outside the run
-  folder), ``content_sha256``, and ``complete`` written last;
+  folder), ``code`` (JSON: lamic file -> hash of the code the stage ran, pipeline.codehash),
+  ``content_sha256``, and ``complete`` written last;
 * datasets under slash-separated names, each with a ``units`` attribute.
 
 The content hash covers the datasets (name, dtype, shape, bytes, units) and the attributes that
-describe what was computed. It leaves out ``created_utc``, ``lamic_version`` and ``seed``: two
-identical computations have the same content hash, though their files differ byte-wise, and a
-stage that draws no random numbers gives the same content whatever the seed.
+describe what was computed. It leaves out ``created_utc``, ``lamic_version``, ``seed`` and
+``run``: two identical computations have the same content hash, though their files differ
+byte-wise, a stage that draws no random numbers gives the same content whatever the seed, and
+equal computations in two runs are equal (the stage cache, pipeline.cache).
 
 Writing goes through ``Publication``: a stage's artifact (built in memory and checked) and its
 report files are staged as temp files and published together, or not at all. Reading goes
@@ -561,7 +563,7 @@ def _one_line(err: BaseException) -> str:
 
 def damaged(path: Path, stage: str, detail: str) -> Damaged:
     """The one error of a damaged file of stage ``stage``: it names the file and says what to do."""
-    return Damaged(path, f"damaged ({detail}); rerun stage {stage} with --force")
+    return Damaged(path, f"damaged ({detail}); rerun stage {stage}")
 
 
 def _identity(info: os.stat_result) -> tuple:
@@ -714,7 +716,7 @@ def _sandbox_read(path: Path) -> None:
     attributes, through the low-level reader and h5py's high-level calls."""
     import h5py
 
-    with h5py.File(path, "r") as f:
+    with h5py.File(path, "r", locking=False) as f:
         reader = _Reader(f)
         reader.attrs()
         reader.datasets()
@@ -743,7 +745,9 @@ def reading(path: Path, stage: str, known: tuple | None = None):
     path = Path(path)
     _checked(path, stage, known)
     try:
-        f = h5py.File(path, "r")
+        # No HDF5 file lock: lamic never writes into a published file (it replaces it whole), and
+        # the lock fails on network file systems without lock support (SCALING.md).
+        f = h5py.File(path, "r", locking=False)
     except _READ_ERRORS:
         raise Damaged(path, f"not a readable HDF5 file (truncated?); rerun stage {stage}") from None
     try:

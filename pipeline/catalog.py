@@ -4,8 +4,9 @@ The runs are those pipeline.names.run_names finds under runs/: a folder holding 
 for a run, and inside a sweep's folder each variant, ``<sweep>/<variant>``.
 
 What a run was made with comes from runs/<run>/provenance.json (the config file as given, the
-``--set`` overrides) and runs/<run>/config.yaml (the resolved config, against which its stages'
-states are computed, as `lamic status` computes them). A run made before lamic wrote these
+``--set`` overrides): its stages' states are computed against that config and those overrides,
+as `lamic status` computes them, or against runs/<run>/config.yaml (the resolved config) where
+the config file is gone. A run made before lamic wrote these
 records is still listed, with "?" for what only they would tell. Its metrics are
 reports/<run>/metrics.json (pipeline.compare.read_metrics).
 
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from pipeline.config import Config
 
 UNKNOWN = "?"  # what a run made before lamic recorded its provenance cannot tell
+NOT_RECORDED = "no config recorded in runs/"  # why such a run has no states
 RECORDS = ("provenance.json", "config.yaml")  # pipeline.runner._run_records
 MAX_RECORD = 1 << 20  # bytes of provenance.json read; lamic writes some 10 kB
 STATE_ORDER = ("incomplete", "stale", "missing")  # the states a summary names, worst first
@@ -71,15 +73,21 @@ def provenance(root: Path, run: str) -> dict | None:
     return data if isinstance(data, dict) else None
 
 
-def run_config(root: Path, run: str) -> Config | None:
-    """The run's resolved config, runs/<run>/config.yaml, or None if it has none; a config this
-    lamic cannot read raises its LamicError."""
+def run_config(root: Path, run: str, record: dict | None) -> Config | None:
+    """The config the run was made with: its config file and overrides as provenance.json records
+    them (what `lamic status` would be given), or where that file is gone, the resolved copy
+    runs/<run>/config.yaml; None if it has neither. A config lamic cannot read raises its
+    LamicError."""
     from pipeline.config import load_config
 
+    source = (record or {}).get("config")
+    overrides = (record or {}).get("overrides")
+    if isinstance(source, str) and (Path(root) / source).is_file() and isinstance(overrides, list):
+        config = load_config(Path(root) / source, [str(o) for o in overrides])
+        if config.run.name == run:
+            return config
     path = Path(root) / "runs" / run / "config.yaml"
-    if not path.is_file():
-        return None
-    return load_config(path)
+    return load_config(path) if path.is_file() else None
 
 
 def states(root: Path, run: str, config: Config | None):
@@ -88,7 +96,7 @@ def states(root: Path, run: str, config: Config | None):
     from pipeline import runner
 
     if config is None:
-        return f"no runs/{run}/config.yaml (made before lamic recorded it)"
+        return f"{NOT_RECORDED}{run}/ (made before lamic recorded it)"
     try:
         return runner.statuses(config, runner.Paths(Path(root), run))
     except LamicError as err:
@@ -99,7 +107,7 @@ def state_summary(statuses) -> str:
     """"fresh 8/8" when every stage is fresh; otherwise the stages that are not, by state, worst
     first: "fresh 5/8; stale: evaluate, report; missing: scan"."""
     if isinstance(statuses, str):  # no states: why is for `lamic show`, unless it is news
-        return UNKNOWN if statuses.startswith("no runs/") else f"{UNKNOWN} ({statuses})"
+        return UNKNOWN if statuses.startswith(NOT_RECORDED) else f"{UNKNOWN} ({statuses})"
     fresh = sum(s.fresh for s in statuses.values())
     parts = [f"fresh {fresh}/{len(statuses)}"]
     for state in STATE_ORDER:
@@ -144,7 +152,7 @@ def runs(root: Path, every_metric: bool = False) -> pd.DataFrame:
     for name in run_names(root):
         record = provenance(root, name)
         try:
-            config = run_config(root, name)
+            config = run_config(root, name, record)
             summary = state_summary(states(root, name, config))
         except LamicError as err:
             config, summary = None, f"config unreadable: {err}"
@@ -224,7 +232,7 @@ def show(root: Path, run: str) -> str:
             + (f", commit {record['commit']}" if record.get("commit") else ""),
         ]
     try:
-        config, problem = run_config(root, run), ""
+        config, problem = run_config(root, run, record), ""
     except LamicError as err:
         config, problem = None, f"config unreadable: {err}"
     lines += ["", *_parameters(root, run, config, record)]

@@ -381,19 +381,35 @@ def _flatten(value, prefix: str = "") -> dict:
     return {prefix: value}
 
 
+# Config keys that name files, resolved to absolute paths when a config is loaded: compared by the
+# file's name, since the same experiment in another clone or on another machine has another folder.
+FILE_KEYS = ("robot.urdf", "demos.path", "report.setups")
+
+
 def params(path: Path) -> dict | None:
-    """The config a metrics file was computed from, flattened to dotted keys, if it can be found."""
+    """The config a metrics file was computed from, flattened to dotted keys, if it can be found;
+    the FILE_KEYS by file name."""
     data = _read(path)
     read_baseline(path, data)  # the whole file checked, whichever kind it is
     if isinstance(data.get("params"), dict):
-        return _flatten(data["params"])
-    path = Path(path)
-    run = path.resolve().parent.parent.parent / "runs" / path.parent.name
-    if path.name != "metrics.json" or not run.is_dir():
+        return _file_names(_flatten(data["params"]))
+    path = Path(path).resolve()
+    reports = next((folder for folder in path.parents if folder.name == "reports"), None)
+    if path.name != "metrics.json" or reports is None:
+        return None
+    run = reports.parent / "runs" / path.parent.relative_to(reports)  # a sweep's variant is <sweep>/<variant>
+    if not run.is_dir():
         return None
     from pipeline.artifacts import artifact_configs  # h5py only when a run's folder is there
 
-    return _flatten(artifact_configs(run))
+    return _file_names(_flatten(artifact_configs(run)))
+
+
+def _file_names(flat: dict) -> dict:
+    def name(value):
+        return [name(v) for v in value] if isinstance(value, list) else Path(value).name if isinstance(value, str) else value
+
+    return {key: name(value) if key in FILE_KEYS else value for key, value in flat.items()}
 
 
 def params_diff(paths: list[Path]) -> str:

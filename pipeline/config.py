@@ -1020,15 +1020,10 @@ PATH_KEYS = (("robot", "urdf"), ("demos", "path"))
 
 
 def _resolve_paths(raw: dict, folder: Path) -> None:
-    """Make the config's file names absolute: PATH_KEYS and the toy's report.setups (config files),
-    so the resolved config (runs/<run>/config.yaml) names the same files from anywhere."""
     for section, key in PATH_KEYS:
         node = raw.get(section)
         if isinstance(node, dict) and isinstance(node.get(key), str):
             node[key] = str((folder / node[key]).resolve())
-    report = raw.get("report")
-    if isinstance(report, dict) and isinstance(report.get("setups"), list):
-        report["setups"] = [str((folder / name).resolve()) if isinstance(name, str) else name for name in report["setups"]]
 
 
 def section_dump(config: Config, names: tuple[str, ...]) -> dict:

@@ -7,8 +7,9 @@ Two records (issue 15):
   every external file a stage read with its sha256, lamic's version and git commit, the machine
   and the date. Beside it runs/<run>/config.yaml holds the resolved config alone, so the run can
   be made again with ``lamic run --config runs/<run>/config.yaml``.
-* the provenance block that opens every report: the same facts for the artifacts the report
-  shows, taken from what they recorded (not from the config as it is now).
+* the provenance block that opens every report: the config and overrides the report was made
+  with, the files its artifacts were made from as they recorded them (path and sha256), lamic's
+  version and commit, the machine and the date of the report.
 """
 
 from __future__ import annotations

@@ -120,7 +120,7 @@ def forget_import(paths: Paths) -> bool:
 
 
 def pipeline_for(config: Config) -> dict[str, Stage]:
-    """The stages a config runs, by name, in order. The toy example skips fit and fuse (DESIGN.md)."""
+    """The stages a config runs, by name, in order. The toy example skips fit and fuse (paper §4.1)."""
     return {stage.name: stage for stage in PIPELINES[config.kind]}
 
 
@@ -558,6 +558,12 @@ def _run_records(config: Config) -> dict[str, bytes]:
         for key, path in input_files(stage, config).items():
             files[key] = {"path": str(path), "sha256": _file_hash(path)}
     record = provenance.run_record(config, files)
+    # report.setups name config files relative to the run's config file; config.yaml, in runs/<run>/,
+    # names them absolutely so that it remakes the run from there. (The config keeps them as given:
+    # a working folder moved whole keeps its reports fresh.)
+    if config.kind == "toy":
+        report = record["resolved"]["report"]
+        report["setups"] = [str((Path(config.source).parent / name).resolve()) for name in report["setups"]]
     header = f"# The resolved config of run {config.run.name}, from {config.source}"
     header += "".join(f"\n#   --set {item}" for item in config.overrides) + "\n"
     return {

@@ -549,7 +549,7 @@ def test_an_artifact_that_crashes_or_hangs_hdf5_is_damaged_not_a_crash_or_a_hang
     ours = lambda p: Path(p).resolve() == path  # noqa: E731
     monkeypatch.setattr(artifacts, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSEGV) if ours(p) else real(p))
     line = refused(["evaluate", "-c", TOY], "cdmp.h5: damaged (HDF5 crashed reading it (SIGSEGV))")
-    assert "rerun stage train-cdmp with --force" in line
+    assert "(HDF5 crashed reading it (SIGSEGV)); rerun stage train-cdmp)" in line
     monkeypatch.setattr(artifacts, "SANDBOX_SECONDS", 0.5)
     monkeypatch.setattr(artifacts, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSTOP) if ours(p) else real(p))
     refused(["evaluate", "-c", TOY], "cdmp.h5: damaged (HDF5 did not finish reading it in 0.5 s)")

@@ -110,7 +110,7 @@ def test_show_of_a_run_without_records_still_shows_what_its_files_tell(root):
     text = catalog.show(root, "old")
     assert "made before lamic recorded its provenance" in text
     assert "parameters (as recorded by runs/old/*.h5)" in text and "obstacle.position" in text
-    assert "unknown: no runs/old/config.yaml" in text and "artifacts: cdmp.h5, demos.h5" in text
+    assert "unknown: no config recorded in runs/old/" in text and "artifacts: cdmp.h5, demos.h5" in text
     assert "ratio_rmse" in text
     assert "sw/a" in catalog.show(root, "sw/a").splitlines()[0]
 

@@ -24,7 +24,7 @@ def _commands_listed(text: str) -> list[str]:
 def test_the_commands_are_listed_in_pipeline_order_then_the_others():
     listed = _commands_listed(lamic("--help").stdout)
     assert listed == ["demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate", "scan", "report",
-                      "run", "status", "compare", "baseline", "export", "clean"]
+                      "run", "status", "sweep", "runs", "show", "compare", "baseline", "export", "clean", "gc"]
     assert listed == list(COMMAND_ORDER)
     # each pipeline's stages keep their own order in that list
     for stages in PIPELINES.values():

@@ -325,7 +325,7 @@ def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
         art = Artifact(path, "demos")
     except StageOrderError as err:
         # an imported file is the user's, not a stage's output: drop the advice to rerun a stage
-        raise LamicError(re.sub(r"; rerun stage demos( with --force)?", "", str(err))) from None
+        raise LamicError(re.sub(r"; rerun stage demos", "", str(err))) from None
     n = len(joints)
     t = _h5_values(art, "t", (None,))
     k = t.shape[0]
