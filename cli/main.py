@@ -763,6 +763,9 @@ def sweep_command(
         busy = sum(1 for _, stages in todo if stages)
         typer.echo(f"{len(todo)} variants, {busy} with stages to compute")
         return
+    from pipeline import progress
+
+    progress.enabled = not quiet
     variants = plan.variants()
     if not quiet:
         where = scheduler or f"a local cluster of {workers or os.cpu_count()} worker process(es)"

@@ -309,10 +309,13 @@ def plan(sweep: Sweep, root: Path) -> list[tuple[Variant, dict[str, str]]]:
 def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int | None = None,
         on_done: Callable[[Variant, dict, int, int, float], None] | None = None) -> list[tuple[Variant, dict]]:
     """Run every variant on Dask, in the order they finish; ``on_done(variant, record, done,
-    total, eta_seconds)`` after each. ``scheduler`` is the address of an existing cluster;
-    without it, a LocalCluster of ``workers`` (default: one per core) single-threaded worker
-    processes is started and stopped."""
+    total, eta_seconds)`` after each, and a progress bar of the variants done with its ETA on a
+    terminal (pipeline.progress). ``scheduler`` is the address of an existing cluster; without
+    it, a LocalCluster of ``workers`` (default: one per core) single-threaded worker processes is
+    started and stopped."""
     from dask.distributed import Client, LocalCluster, as_completed
+
+    from pipeline import progress
 
     variants = sweep.variants()
     root = Path(root).resolve()
@@ -328,9 +331,14 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
         started = time.perf_counter()
         futures = {client.submit(run_variant, str(root), str(sweep.base), v.overrides, sweep.until,
                                  key=f"lamic-{v.run}-{os.getpid()}-{time.time_ns()}", pure=False): v for v in variants}
-        for done, future in enumerate(as_completed(futures), 1):
+        finished = progress.track(as_completed(futures), len(futures), f"sweep {sweep.name}: variants")
+        for done, future in enumerate(finished, 1):
             variant = futures[future]
-            record = future.result()
+            try:
+                record = future.result()
+            except Exception as err:  # noqa: BLE001 - the task itself failed (its worker died): the others go on
+                record = {"run": variant.run, "computed": [], "reused": [], "fresh": [], "seconds": 0.0,
+                          "error": f"the task failed on its worker ({type(err).__name__}: {err})"}
             results.append((variant, record))
             if on_done is not None:
                 elapsed = time.perf_counter() - started
