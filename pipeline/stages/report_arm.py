@@ -1,6 +1,7 @@
 """Stage report for the arm: report.md and a self-contained report.html in reports/<run>/, with
 the metrics beside the paper's values, a sentence on each of the paper's claims, and the figures
-fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, joints.png and gains.png.
+fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, fig_landscape.png,
+joints.png, gains_full.png, gains_position.png and mic_sensitivity.png.
 
 runs/<run>/report.h5 records the sha256 of every file written, so that a report file edited or
 deleted afterwards makes the stage stale.
