@@ -873,7 +873,7 @@ SUMMARIES = {
     "fit": "GMMs over [t, x, xd] and [t, q, qd]",
     "fuse": "GMR in both spaces, fused by null-space IK",
     "train-cdmp": "the (constrained) DMP and its rollouts",
-    "learn-hyper": "CrKR learns the field's (gamma, beta)",
+    "learn-hyper": "CrKR learns the field's (γ, β)",
     "control": "minimal intervention control, push test",
     "evaluate": "the metrics, verdicts, metrics.json",
     "scan": "both claims over bump x duration",
