@@ -193,10 +193,8 @@ class Cache:
 
         path, files, record = hit
         art = Artifact(path, stage)
-        with artifacts.reading(path, stage) as f:
-            arrays = artifacts._Reader(f).datasets()
         return StageResult(
-            datasets={name: Data(values, units) for name, (values, units) in arrays.items()},
+            datasets={name: Data(values, units) for name, (values, units) in artifacts.load(path, stage).items()},
             attrs={k: v for k, v in art.attrs.items() if k not in WRITTEN_BY_LAMIC},
             files={rel: p.read_bytes() for rel, p in files.items()},
             summary=f"reused from the stage cache (computed by run {record.get('computed_by', '?')})",
