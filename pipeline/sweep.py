@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 import re
 import time
@@ -79,15 +80,16 @@ class Sweep:
         kind = load_config(self.base, list(self.sets)).kind
         alone = "report.seeds=[]" if kind == "arm" else "report.setups=[]"
         keys = [*self.grid, *self.zipped]
+        total = math.prod(len(v) for v in self.grid.values()) * len(next(iter(self.zipped.values()), [None])) * len(self.seeds)
+        if total > MAX_VARIANTS:  # counted before a row is made
+            raise LamicError(f"{self.source}: {total:,} variants; at most {MAX_VARIANTS:,} allowed")
         rows = [dict(zip(self.grid, combo)) for combo in itertools.product(*self.grid.values())]
         if self.zipped:
             tuples = [dict(zip(self.zipped, values)) for values in zip(*self.zipped.values())]
             rows = [{**row, **extra} for row in rows for extra in tuples]
-        total = len(rows) * len(self.seeds)
-        if total > MAX_VARIANTS:
-            raise LamicError(f"{self.source}: {total:,} variants; at most {MAX_VARIANTS:,} allowed")
         names = [_readable(keys, row) for row in rows]
-        if len(set(names)) < len(names) or any(len(n) > 56 for n in names):  # 56 + "-s<seed>" fits 64
+        room = 64 - len("-s") - max(len(str(seed)) for seed in self.seeds)  # a run name's part is at most 64
+        if len(set(names)) < len(names) or any(len(n) > room for n in names):
             names = [f"v{i:0{len(str(len(rows)))}d}-{_digest(row)}" for i, row in enumerate(rows)]
         out = []
         for row, name in zip(rows, names):
