@@ -346,7 +346,7 @@ def locked(paths: Paths):
     nothing behind. The lock is removed while held, so a process that locks a lock file checks
     that the file is still the one under that name, and tries again if not.
     """
-    created = [folder for folder in (paths.runs, paths.reports) if not folder.exists()]
+    created = [*_missing(paths.runs, paths.root), *_missing(paths.reports, paths.root)]
     fd = _acquire(paths)
     try:
         os.ftruncate(fd, 0)
@@ -403,6 +403,16 @@ def _acquire(paths: Paths) -> int:
     raise LamicError(f"{lock_path}: the run lock keeps being removed by another process; try again")
 
 
+def _missing(folder: Path, root: Path) -> list[Path]:
+    """The folders from ``folder`` up to (not including) ``root`` that do not exist, deepest first:
+    those a command creates for its run (runs/, runs/<sweep>/, runs/<run>/)."""
+    out = []
+    while folder != root and folder.parent != folder and not folder.exists():
+        out.append(folder)
+        folder = folder.parent
+    return out
+
+
 def _tidy(paths: Paths, created: list[Path]) -> None:
     """Remove the lock of a run folder that holds nothing else, and the empty folders this
     command created (call holding the lock)."""
@@ -410,10 +420,13 @@ def _tidy(paths: Paths, created: list[Path]) -> None:
         if {p.name for p in paths.runs.iterdir()} != {".lock"}:
             return
         (paths.runs / ".lock").unlink()
-        for folder in created:
-            folder.rmdir()  # only if empty
     except OSError:
-        pass
+        return
+    for folder in created:
+        try:
+            folder.rmdir()  # only if empty
+        except OSError:
+            pass
 
 
 def _open_lock(lock_path: Path) -> int:
