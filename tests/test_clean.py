@@ -25,6 +25,16 @@ def test_a_refused_command_leaves_no_run_or_report_folder(arm):
     assert not (arm / "reports" / "empty").exists()
 
 
+@pytest.mark.parametrize("name", ["empty", "sweep/variant"])
+def test_a_refused_command_in_a_fresh_folder_leaves_it_as_it_was(arm, name):
+    shutil.rmtree(arm / "runs", ignore_errors=True)
+    shutil.rmtree(arm / "reports", ignore_errors=True)
+    before = sorted(p.relative_to(arm) for p in arm.rglob("*"))
+    result = lamic("fuse", "--config", "configs/icub_transport.yaml", "--set", f"run.name={name}")
+    assert result.exit_code == 2
+    assert sorted(p.relative_to(arm) for p in arm.rglob("*")) == before  # no runs/ or reports/ either
+
+
 def _runs(root, *names):
     """Run folders as lamic leaves them: an artifact, a lock, a report file."""
     for name in names:
