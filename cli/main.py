@@ -21,7 +21,6 @@ import dataclasses
 import functools
 import json
 import os
-import re
 import sys
 import time
 import warnings
@@ -280,14 +279,13 @@ def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, again: str, force
     "[3/8] ", ``indent`` one for a companion run's lines."""
     from pipeline import progress, runner
 
-    current = runner.statuses(cfg, paths)
-    if current[stage.name].fresh and not force:
+    start = time.perf_counter()
+    progress.enabled = not quiet
+    out, result = runner.run_if_stale(stage, cfg, paths, again, force=force)
+    if result is None:
         if not quiet:
             typer.echo(f"{indent}{step}{stage.name:<12} {skip}")
         return
-    start = time.perf_counter()
-    progress.enabled = not quiet
-    out, result = runner.execute(stage, cfg, paths, again, upstream=current, force=force)
     for warning in result.warnings:
         typer.echo(f"lamic: warning: {warning}", err=True)
     if not quiet:
@@ -585,11 +583,9 @@ def _run_names(base: Path) -> list[str]:
 
 def _top_names(base: Path) -> list[str]:
     """The folders directly under ``base`` that are runs or sweeps, by name."""
-    from pipeline.names import PART
+    from pipeline.names import folders
 
-    if not base.is_dir():
-        return []
-    return sorted(p.name for p in base.iterdir() if p.is_dir() and not p.is_symlink() and re.fullmatch(PART, p.name))
+    return [p.name for p in folders(base)]
 
 
 def _held(names: list[str], what: str) -> str:

@@ -23,11 +23,11 @@ def run_names(base: Path) -> list[str]:
     folder holding no such file (a sweep), each subfolder that does, as <sweep>/<variant>.
     runs/.cache/, other dot-folders and names that are no run names are skipped."""
     out = []
-    for folder in _folders(base):
+    for folder in folders(base):
         if _holds_run(folder):
             out.append(folder.name)
         else:
-            out += [f"{folder.name}/{sub.name}" for sub in _folders(folder) if _holds_run(sub)]
+            out += [f"{folder.name}/{sub.name}" for sub in folders(folder) if _holds_run(sub)]
     return out
 
 
@@ -38,7 +38,7 @@ def _holds_run(folder: Path) -> bool:
         return False
 
 
-def _folders(base: Path) -> list[Path]:
+def folders(base: Path) -> list[Path]:
     """The subfolders whose names are run names (no dot-folder), not symbolic links, by name."""
     try:
         entries = list(base.iterdir()) if base.is_dir() and not base.is_symlink() else []

@@ -14,6 +14,7 @@ Two records (issue 15):
 
 from __future__ import annotations
 
+import functools
 import platform
 import subprocess
 from datetime import datetime, timezone
@@ -25,6 +26,12 @@ SOURCE = Path(__file__).resolve().parent.parent
 
 def machine() -> dict[str, str]:
     """The CPU model and the BLAS library and kernel in use, the Python and numpy versions."""
+    return dict(_machine())
+
+
+@functools.lru_cache(maxsize=1)
+def _machine() -> dict[str, str]:
+    """machine(), found once per process: every publication records it."""
     import numpy as np
 
     cpu = platform.processor() or platform.machine()
@@ -48,9 +55,11 @@ def machine() -> dict[str, str]:
     return {"cpu": cpu, "blas": blas or "none found", "python": platform.python_version(), "numpy": np.__version__}
 
 
+@functools.lru_cache(maxsize=4)
 def commit(folder: Path = SOURCE) -> str:
     """The git commit of lamic's source tree, with '+dirty' if tracked files have changes; '' when
-    the code is not in a git checkout (an installed wheel) or git is missing."""
+    the code is not in a git checkout (an installed wheel) or git is missing. Asked of git once per
+    process (two git calls, some 20 ms, that every publication would repeat)."""
     try:
         git = ["git", "-C", str(folder)]
         head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True, timeout=10).stdout.strip()

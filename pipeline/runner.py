@@ -473,6 +473,17 @@ def _check_writable(paths: Paths) -> None:
             raise LamicError(f"{folder}: not writable; lamic writes its outputs there")
 
 
+def run_if_stale(stage: Stage, config: Config, paths: Paths, config_file: str, *, force: bool = False
+                 ) -> tuple[Path | None, StageResult | None]:
+    """Run one stage unless it is fresh (and not ``force``); call under ``locked``. Returns its
+    artifact's path and result, or (None, None) for a fresh stage. Only this stage and those
+    upstream of it are checked: what follows it says nothing about it."""
+    current = statuses(config, paths, until=stage.name)
+    if current[stage.name].fresh and not force:
+        return None, None
+    return execute(stage, config, paths, config_file, upstream=current, force=force)
+
+
 def execute(
     stage: Stage, config: Config, paths: Paths, config_file: str, upstream: dict[str, Status] | None = None,
     *, force: bool = False, use_cache: bool = True,

@@ -274,12 +274,9 @@ def run_variant(root: str, base: str, overrides: tuple[str, ...], until: str | N
         record["run"] = config.run.name
         with runner.locked(paths):
             for stage in runner.pipeline_for(config).values():
-                current = runner.statuses(config, paths, until=stage.name)
-                if current[stage.name].fresh:
-                    record["fresh"].append(stage.name)
-                else:
-                    _, result = runner.execute(stage, config, paths, f"{base} (sweep)", upstream=current)
-                    record["reused" if result.reused_from else "computed"].append(stage.name)
+                _, result = runner.run_if_stale(stage, config, paths, f"{base} (sweep)")
+                state = "fresh" if result is None else "reused" if result.reused_from else "computed"
+                record[state].append(stage.name)
                 if stage.name == until:
                     break
     except Exception as err:  # noqa: BLE001 - a variant's failure is its result; the sweep goes on
