@@ -318,7 +318,6 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
 
     variants = sweep.variants()
     root = Path(root).resolve()
-    (root / "runs" / sweep.name).mkdir(parents=True, exist_ok=True)
     _refuse_run_folder(root, sweep.name)
     cluster = None
     if scheduler is None:
