@@ -63,7 +63,7 @@ compare: reproduce
 	done
 
 # The baselines: every shipped config under SEEDS, per metric its mean, std and tolerance
-# (pipeline/baseline.py states the rule). Review and commit reports/baseline/ afterwards.
+# (pipeline/experiments/baseline.py states the rule). Review and commit reports/baseline/ afterwards.
 SEEDS ?= 0-9
 baseline: $(STAMP)
 	$(LAMIC) baseline $(foreach run,$(RUNS),--config configs/$(run).yaml) --seeds $(SEEDS)

@@ -26,16 +26,16 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from pipeline.artifacts import Artifact  # noqa: E402
+from pipeline.store import Artifact  # noqa: E402
 from pipeline.config import load_config  # noqa: E402
 from pipeline.core.cdmp import fajen_rollouts  # noqa: E402
 from pipeline.core.crkr import Crkr, dense_predict  # noqa: E402
 from pipeline.core.gmm import gmr  # noqa: E402
 from pipeline.core.metrics import procrustes_distance, procrustes_distance_batch  # noqa: E402
 from pipeline.core.mic import double_integrator, lqt_gains, simulate  # noqa: E402
-from pipeline.stages import learn_hyper  # noqa: E402
-from pipeline.stages.fuse import load_gmm  # noqa: E402
-from pipeline.stages.learn_hyper import Evaluator  # noqa: E402
+from pipeline.stages.arm import learn_hyper  # noqa: E402
+from pipeline.stages.arm.fuse import load_gmm  # noqa: E402
+from pipeline.stages.arm.learn_hyper import Evaluator  # noqa: E402
 
 ROWS: list[tuple[str, str, str, str]] = []
 

@@ -25,7 +25,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from pipeline import sweep  # noqa: E402
+from pipeline.experiments import sweep  # noqa: E402
 
 ARM = sweep.Sweep(
     name="bench", base=REPO / "configs" / "icub_transport.yaml",

@@ -33,7 +33,7 @@ from pipeline.errors import LamicError
 from pipeline.stages import PIPELINES, Stage
 
 if TYPE_CHECKING:
-    from pipeline import runner
+    from pipeline.experiments import runner
     from pipeline.config import Config
 
 LABELS = {"toy": "Toy example", "arm": "Arm"}  # the pipelines as the help names them
@@ -258,7 +258,7 @@ def _guarded(fn):
 
 def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
     """The command's config (with the run's recorded import, runner.load) and its run's paths."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     return runner.load(config, list(sets or []))
 
@@ -277,7 +277,8 @@ def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, again: str, force
     """Run a stage unless it is fresh (and not forced); say which, unless quiet. ``again`` is the
     user's config and overrides (_again) for a suggested command; ``step`` a prefix such as
     "[3/8] ", ``indent`` one for a companion run's lines."""
-    from pipeline import progress, runner
+    from pipeline import progress
+    from pipeline.experiments import runner
 
     start = time.perf_counter()
     progress.enabled = not quiet
@@ -319,7 +320,7 @@ def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: boo
     """Run one stage of the config's run if stale. ``imported`` (with its ``source`` file) are the
     overrides of `lamic demos --from`: applied before ``sets`` and, once the stage has run,
     recorded as the run's import (runner.remember_import), so later commands keep them."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     cfg, paths = _setup(config, [*(imported or []), *(sets or [])])
     stages = runner.pipeline_for(cfg)
@@ -378,7 +379,7 @@ def demos_command(
     from_: Annotated[Path | None, typer.Option("--from", metavar="FILE", help=FROM_HELP)] = None,
     no_import: Annotated[bool, typer.Option("--no-import", help=NO_IMPORT_HELP)] = False,
 ):
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     sets = list(set_ or [])
     if from_ is not None and no_import:
@@ -419,7 +420,7 @@ def run_command(
     with the time it took; companion runs (report.setups, report.seeds) are run, indented and
     numbered on their own, before the stage that reads them. Reads the config; writes every
     stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     start = time.perf_counter()
     cfg, paths = _setup(config, set_)
@@ -434,7 +435,7 @@ def _run_pipeline(cfg: Config, paths: runner.Paths, again: str, force: bool, qui
                   indent: str = "") -> None:
     """Run a config's stale stages in order (up to ``until``), its companion runs before the stage
     that reads them. ``again``: the user's config and overrides (_again), for suggested commands."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     stages = runner.pipeline_for(cfg)
     if until is not None and until not in stages:
@@ -481,8 +482,9 @@ def baseline_command(
 ):
     """Run each config under every seed (runs <name>-seed<k>, the config's own seed as <name>)
     and write <out>/<name>.json: per metric the mean, std and n over the seeds, the better
-    direction and the tolerance `lamic compare` judges by (the rule is in pipeline.baseline)."""
-    from pipeline import artifacts, baseline, compare, runner
+    direction and the tolerance `lamic compare` judges by (the rule is in pipeline.experiments.baseline)."""
+    from pipeline import store
+    from pipeline.experiments import baseline, compare, runner
 
     chosen = _seed_list(seeds)
     made_at = baseline.commit()  # before the runs: the files this command writes make the tree dirty
@@ -496,10 +498,10 @@ def baseline_command(
                 typer.echo(f"-- {cfg.run.name} (seed {seed})")
             _run_pipeline(cfg, paths, _again(cfg.source, cfg.overrides), False, quiet)
             samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
-        params = artifacts.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
+        params = store.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
         document = baseline.document(samples, [str(config)], params, made_at)
         target = out / f"{base.run.name}.json"
-        artifacts.write_file_atomic(target, (json.dumps(document, indent=2, sort_keys=True) + "\n").encode())
+        store.write_file_atomic(target, (json.dumps(document, indent=2, sort_keys=True) + "\n").encode())
         typer.echo(f"wrote {target}: {len(document['metrics'])} metrics over seeds {seeds}")
 
 
@@ -515,7 +517,7 @@ def compare_command(
     verdict of better, worse, within or changed; exits 1 if a gated metric is worse beyond its
     tolerance or missing. With three or more files, show them side by side. Both list the config
     keys that differ. Reads the files (and their runs' artifacts for the params); writes nothing."""
-    from pipeline import compare
+    from pipeline.experiments import compare
 
     if len(files) < 2:
         raise LamicError("compare needs NEW BASELINE, or three or more metrics files")
@@ -537,7 +539,7 @@ def compare_command(
 def status_command(config: ConfigOption, set_: SetOption = None):
     """Print each stage as fresh, stale, missing or incomplete, with the reason. Reads the config
     and runs/<run>/; writes nothing."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     cfg, paths = _setup(config, set_)
     _numpy_without_blas_threads()
@@ -620,8 +622,8 @@ def export_command(
     higher-dimensional ones flattened with the index in the column name (q_0_1 is q[:, 0, 1]),
     a scalar as one row. DIR/index.csv lists the files (dataset, shape, dtype, unit, a scalar's
     value) and DIR/README.txt names the artifact. All the files are written or none. Reads
-    runs/RUN/; writes DIR. From Python, pipeline.artifacts.load reads an artifact directly."""
-    from pipeline import export
+    runs/RUN/; writes DIR. From Python, pipeline.store.load reads an artifact directly."""
+    from pipeline.experiments import export
 
     folder = RUNS / _run_name(run)
     if not folder.is_dir():
@@ -654,7 +656,7 @@ def clean_command(
     import shutil
     from contextlib import ExitStack
 
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     if all_ == bool(names):
         raise LamicError("name the runs to remove (lamic clean RUN...) or give --all, not both" if all_ else
@@ -735,7 +737,7 @@ def sweep_command(
     computed once, through the stage cache in runs/.cache/. A failing variant is reported and
     the others go on; the sweep exits 1 if any failed. Writes reports/<sweep>/summary.csv and
     summary.html: one row per variant, its swept values and its metrics."""
-    from pipeline import summary, sweep
+    from pipeline.experiments import summary, sweep
 
     if file is not None and (config is not None or grid or zip_ or seeds):
         raise LamicError("give a sweep file, or --config with --grid/--zip/--seeds, not both")
@@ -806,7 +808,7 @@ def runs_command(
 ):
     """List every run under runs/ (a sweep's variants as <sweep>/<variant>): its config and
     overrides, the state of its stages and key metrics. Reads runs/ and reports/; writes nothing."""
-    from pipeline import catalog
+    from pipeline.experiments import catalog
 
     frame = catalog.runs(Path("."), every_metric=csv)
     typer.echo(frame.to_csv(index=False) if csv else catalog.format_table(frame), nl=not csv)
@@ -819,7 +821,7 @@ def show_command(
 ):
     """Print one run's parameters (config, overrides, the resolved sections it reads), its stages
     with their state and reason, and its metrics. Reads runs/RUN/ and reports/RUN/; writes nothing."""
-    from pipeline import catalog
+    from pipeline.experiments import catalog
 
     typer.echo(catalog.show(Path("."), _run_name(run)))
 
@@ -831,7 +833,7 @@ def gc_command(
 ):
     """Remove the stage cache's entries (runs/.cache/) that no run's artifact holds any more: a
     run removed by `lamic clean`, or recomputed after an edit, leaves its old results there."""
-    from pipeline import cache
+    from pipeline.experiments import cache
     from pipeline.names import run_names
 
     store = cache.Cache(Path("."))

@@ -1,6 +1,6 @@
 """Run names and the run folders under runs/ or reports/ (light: no numerics, no pydantic).
 
-A run is named ``name`` or, for a sweep's variant, ``<sweep>/<variant>`` (pipeline.sweep): its
+A run is named ``name`` or, for a sweep's variant, ``<sweep>/<variant>`` (pipeline.experiments.sweep): its
 folders are runs/<name>/ and reports/<name>/. A sweep's folder holds its variants' folders and,
 under reports/, the sweep's summary.csv and summary.html.
 """

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline.artifacts import SCHEMA, Artifact, Data, write_artifact
+from pipeline.store import SCHEMA, Artifact, Data, write_artifact
 from pipeline.errors import LamicError, StageOrderError
 
 

@@ -27,8 +27,8 @@ import typer
 from typer.testing import CliRunner
 
 from cli.main import MAX_ERROR, _guarded
-from pipeline import baseline as baseline_rule
-from pipeline import compare
+from pipeline.experiments import baseline as baseline_rule
+from pipeline.experiments import compare
 from pipeline.errors import LamicError
 from tests.conftest import LAMIC, REPO, lamic
 
@@ -234,7 +234,7 @@ def pair(tmp_path):
 
 def test_the_good_files_compare_cleanly(pair):
     """The validation refuses nothing the pipeline writes: evaluate's format, the shipped
-    baselines, and a baseline as pipeline.baseline.document builds it."""
+    baselines, and a baseline as pipeline.experiments.baseline.document builds it."""
     tmp_path, new, base = pair
     result = lamic("compare", str(new), str(base))
     assert result.exit_code == 0 and result.stderr == "", result.stderr

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import LamicError
-from pipeline.stages import demos as demos_stage
+from pipeline.stages.shared import demos as demos_stage
 from tests.conftest import REPO, lamic, tree_hashes
 
 ICUB = "configs/icub_transport.yaml"

@@ -9,8 +9,8 @@ import shutil
 import h5py
 import pytest
 
-from pipeline import cache
-from pipeline.artifacts import Artifact
+from pipeline.experiments import cache
+from pipeline.store import Artifact
 from tests.conftest import REPO, TOY_CONFIGS, lamic
 
 TOY = ["-c", "configs/toy.yaml", "--set", "report.setups=[]"]

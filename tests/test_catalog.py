@@ -1,4 +1,4 @@
-"""`lamic runs` and `lamic show RUN` (issue 16, item 3): pipeline.catalog over real toy runs, a
+"""`lamic runs` and `lamic show RUN` (issue 16, item 3): pipeline.experiments.catalog over real toy runs, a
 sweep's variant among them, a run made before lamic recorded its provenance and one whose config
 this lamic refuses."""
 
@@ -12,7 +12,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from pipeline import catalog
+from pipeline.experiments import catalog
 from pipeline.errors import LamicError
 from pipeline.stages import TOY
 from tests.conftest import run_shipped

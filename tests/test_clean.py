@@ -8,7 +8,7 @@ import shutil
 import pytest
 
 from pipeline.names import RULE
-from pipeline import runner
+from pipeline.experiments import runner
 from tests.conftest import REPO, lamic, tree_hashes
 
 

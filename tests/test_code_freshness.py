@@ -1,6 +1,6 @@
 """Freshness sees code (issue 15): a stage is stale once the code it runs changes, and only then.
 
-The code is an edited copy of the pipeline package; pipeline.codehash.ROOT is pointed at it, so
+The code is an edited copy of the pipeline package; pipeline.experiments.codehash.ROOT is pointed at it, so
 freshness is judged against the copy while the tests run the installed code.
 """
 
@@ -11,7 +11,7 @@ import shutil
 import pytest
 from conftest import REPO, lamic, run_shipped
 
-from pipeline import codehash, runner
+from pipeline.experiments import codehash, runner
 from pipeline.config import load_config
 from pipeline.stages import PIPELINES
 
@@ -55,7 +55,7 @@ def test_a_behavioural_edit_to_the_fields_marks_train_cdmp_and_what_follows_stal
 
 
 def test_comments_docstrings_and_layout_change_nothing(toy_run, code):
-    for rel in ("core/fields.py", "core/dmp.py", "stages/report.py", "config.py"):
+    for rel in ("core/fields.py", "core/dmp.py", "stages/toy/report.py", "config/__init__.py"):
         path = code / rel
         text = path.read_text().replace("\ndef ", "\n# a comment added by the test\n\n\ndef ")
         path.write_text(text.replace('"""', '"""Reworded. ', 1) + "\n\n# a trailing comment\n")
@@ -90,7 +90,7 @@ def test_each_arm_stage_runs_the_code_it_imports():
     only_report = {f for f in code["report"] if f.startswith("pipeline/report/")} - {"pipeline/report/__init__.py", "pipeline/report/paper.py"}
     assert only_report and not any(only_report & files for name, files in code.items() if name != "report")
     # a module imported only for type checking is not run
-    assert all("pipeline/config.py" in files for files in code.values())
+    assert all("pipeline/config/__init__.py" in files for files in code.values())
 
 
 def test_the_hash_is_over_the_parsed_code(tmp_path):

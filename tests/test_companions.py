@@ -6,7 +6,7 @@ import shutil
 
 from conftest import REPO, lamic
 
-from pipeline import runner
+from pipeline.experiments import runner
 from pipeline.config import load_config
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.stats
 
-from pipeline import baseline
-from pipeline.compare import Reference, judge
+from pipeline.experiments import baseline
+from pipeline.experiments.compare import Reference, judge
 from tests.conftest import lamic
 
 

@@ -1,4 +1,4 @@
-"""Contracts of the artifact store (pipeline/artifacts.py), issue 12 class 3.
+"""Contracts of the artifact store (pipeline/store.py), issue 12 class 3.
 
 * ``complete`` is written after the data: a temp file caught at the writer's hold point is refused;
 * the content hash covers every dataset's name, dtype, shape, bytes and units, and every attribute
@@ -20,8 +20,8 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline import __version__, artifacts
-from pipeline.artifacts import HOLD_ENV, SCHEMA, TMP_MARK, Artifact, Data, artifact_configs, write_artifact, write_file_atomic
+from pipeline import __version__, store
+from pipeline.store import HOLD_ENV, SCHEMA, TMP_MARK, Artifact, Data, artifact_configs, write_artifact, write_file_atomic
 from pipeline.errors import LamicError, StageOrderError
 from tests.conftest import wait_for
 
@@ -67,7 +67,7 @@ def test_the_temp_file_at_the_hold_point_is_refused_even_once_flushed(tmp_path, 
         seen["error"] = str(err.value)
         seen["published"] = path.exists()
 
-    monkeypatch.setattr(artifacts.time, "sleep", at_hold)
+    monkeypatch.setattr(store.time, "sleep", at_hold)
     digest = publish(path)
     assert marker.exists()  # the hook ran
     assert seen["tmp"] == tmp_path / f"demos.h5{TMP_MARK}{os.getpid()}"  # beside the artifact
@@ -86,7 +86,7 @@ def test_a_writer_killed_at_the_hold_point_leaves_only_a_refused_temp_file(tmp_p
     still refused, until a lock holder removes it."""
     marker = tmp_path / "held"
     code = (
-        "import numpy as np\nfrom pathlib import Path\nfrom pipeline.artifacts import Data, write_artifact\n"
+        "import numpy as np\nfrom pathlib import Path\nfrom pipeline.store import Data, write_artifact\n"
         f"write_artifact(Path({str(tmp_path / 'demos.h5')!r}), stage='demos', config={{}}, inputs={{}}, seed=0,"
         " datasets={'a': Data(np.arange(3.0), 'm'), 'b': Data(np.arange(1000.0), 's')})\n"
     )
@@ -114,7 +114,7 @@ def test_an_interrupted_write_keeps_the_previous_artifact_and_leaves_no_temp_fil
         raise KeyboardInterrupt
 
     monkeypatch.setenv(HOLD_ENV, str(tmp_path / "held"))
-    monkeypatch.setattr(artifacts.time, "sleep", interrupt)
+    monkeypatch.setattr(store.time, "sleep", interrupt)
     with pytest.raises(KeyboardInterrupt):
         publish(path, data=datasets(t=Data(np.zeros(4), "s")))
     assert path.read_bytes() == before and Artifact(path, "demos").content_hash() == old
@@ -123,7 +123,7 @@ def test_an_interrupted_write_keeps_the_previous_artifact_and_leaves_no_temp_fil
 
 def test_without_the_hook_variable_a_writer_never_pauses(tmp_path, monkeypatch):
     monkeypatch.delenv(HOLD_ENV, raising=False)
-    monkeypatch.setattr(artifacts.time, "sleep", lambda s: pytest.fail("the writer paused"))
+    monkeypatch.setattr(store.time, "sleep", lambda s: pytest.fail("the writer paused"))
     publish(tmp_path / "demos.h5")
 
 
@@ -321,7 +321,7 @@ def test_provenance_reads_back_as_written(tmp_path):
     assert art.inputs == {"up.h5": "abc"}
     assert art.files == {"reports/r/metrics.json": "ab" * 32}
     assert art.attrs["config"] == '{"demos":{"dt":0.001}}'  # canonical JSON
-    assert art.attrs["config_sha256"] == artifacts.sha256_text('{"demos":{"dt":0.001}}')
+    assert art.attrs["config_sha256"] == store.sha256_text('{"demos":{"dt":0.001}}')
     assert art.attrs["lamic_version"] == __version__ and art.attrs["seed"] == 3 and art.attrs["schema"] == SCHEMA
     assert art.dataset_names() == ["group/x", "t"]
     assert art.units("t") == "s" and art.units("group/x") == "m"
@@ -358,9 +358,9 @@ def test_a_group_is_not_a_dataset(tmp_path):
 
 
 def test_canonical_json_is_key_order_free_and_refuses_nan():
-    assert artifacts.canonical_json({"b": 1, "a": [1.5, {"d": 2, "c": 3}]}) == '{"a":[1.5,{"c":3,"d":2}],"b":1}'
+    assert store.canonical_json({"b": 1, "a": [1.5, {"d": 2, "c": 3}]}) == '{"a":[1.5,{"c":3,"d":2}],"b":1}'
     with pytest.raises(ValueError):
-        artifacts.canonical_json({"a": float("nan")})
+        store.canonical_json({"a": float("nan")})
 
 
 # --- report files and the params of a run ------------------------------------------------------
@@ -370,7 +370,7 @@ def test_write_file_atomic_publishes_the_bytes_and_returns_their_hash(tmp_path):
     target = tmp_path / "sub" / "metrics.json"
     digest = write_file_atomic(target, b'{"rmse": 1}')
     assert target.read_bytes() == b'{"rmse": 1}'
-    assert digest == artifacts.sha256_bytes(b'{"rmse": 1}')
+    assert digest == store.sha256_bytes(b'{"rmse": 1}')
     assert [p.name for p in target.parent.iterdir()] == ["metrics.json"]
 
 
@@ -381,7 +381,7 @@ def test_an_interrupted_file_write_keeps_the_old_file_and_no_temp(tmp_path, monk
     def boom(fd):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(artifacts.os, "fsync", boom)
+    monkeypatch.setattr(store.os, "fsync", boom)
     with pytest.raises(KeyboardInterrupt):
         write_file_atomic(target, b"new")
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"]

@@ -1,4 +1,4 @@
-"""Contracts of `lamic compare` and of the baseline rule (pipeline/compare.py, pipeline/baseline.py),
+"""Contracts of `lamic compare` and of the baseline rule (pipeline/experiments/compare.py, pipeline/experiments/baseline.py),
 issue 12 class 4: verdicts at their exact tolerance boundary in every direction, which metrics fail,
 booleans and other malformed values refused with exit 2 and one line, the direction patterns, and
 the deterministic and stochastic tolerance rules at their own boundaries, the log scale of errors and
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
-from pipeline import baseline, compare
-from pipeline.artifacts import Data, write_artifact
-from pipeline.compare import Reference, Row, judge, read_baseline, read_metrics
+from pipeline.experiments import baseline, compare
+from pipeline.store import Data, write_artifact
+from pipeline.experiments.compare import Reference, Row, judge, read_baseline, read_metrics
 from pipeline.errors import LamicError
 from tests.conftest import lamic
 

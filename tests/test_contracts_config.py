@@ -1,4 +1,4 @@
-"""Contracts of the config models (pipeline/config.py), issue 12 class 4.
+"""Contracts of the config models (pipeline/config/__init__.py), issue 12 class 4.
 
 * every Field(ge/gt/le/lt, min/max length) bound: the value at the bound is accepted or refused as
   declared, and the nearest value on the other side the other way round;

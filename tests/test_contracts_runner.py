@@ -1,4 +1,4 @@
-"""Contracts of the runner (pipeline/runner.py): why a stage is fresh or not, the lock, and what
+"""Contracts of the runner (pipeline/experiments/runner.py): why a stage is fresh or not, the lock, and what
 execute() refuses.
 
 Every test works on its own copy of one toy run made once per module through the runner's API
@@ -19,8 +19,9 @@ from pathlib import Path
 import h5py
 import pytest
 
-from pipeline import __version__, artifacts, runner
-from pipeline.artifacts import TMP_MARK, Artifact, write_artifact
+from pipeline import __version__, store
+from pipeline.experiments import runner
+from pipeline.store import TMP_MARK, Artifact, write_artifact
 from pipeline.config import load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
 from tests.conftest import wait_for
@@ -319,8 +320,8 @@ def test_an_interrupted_stage_publishes_none_of_its_report_files(work, monkeypat
     cfg = config(work, "evaluate.n_samples=51")  # other metrics than the run on disk
     metrics = work / "reports" / "toy" / "metrics.json"
     before = metrics.read_bytes()
-    monkeypatch.setenv(artifacts.HOLD_ENV, str(work / "held"))
-    monkeypatch.setattr(artifacts.time, "sleep", _interrupt)  # Ctrl-C half-way through the artifact
+    monkeypatch.setenv(store.HOLD_ENV, str(work / "held"))
+    monkeypatch.setattr(store.time, "sleep", _interrupt)  # Ctrl-C half-way through the artifact
     with pytest.raises(KeyboardInterrupt):
         runner.execute(runner.pipeline_for(cfg)["evaluate"], cfg, runner.Paths(work, "toy"), "c.yaml")
     assert Artifact(run_file(work, "evaluate"), "evaluate").config["evaluate"] == {"n_samples": 101}  # old artifact kept
@@ -363,7 +364,7 @@ def test_a_config_path_is_an_input_of_the_stages_that_read_it(tmp_path):
 
 def test_execute_records_the_hash_of_a_config_file_it_reads(tmp_path, monkeypatch):
     """The stage itself is replaced by a stub: what is checked is what the runner records around it."""
-    import pipeline.stages.demos as demos_stage
+    import pipeline.stages.shared.demos as demos_stage
     from pipeline.stages import StageResult
 
     cfg = _arm_with_file(tmp_path)
@@ -373,7 +374,7 @@ def test_execute_records_the_hash_of_a_config_file_it_reads(tmp_path, monkeypatc
 
     def stub(config, inputs, rng, reports):
         seen["inputs"] = dict(inputs)
-        return StageResult(datasets={"t": artifacts.Data([0.0, 1.0], "s")})
+        return StageResult(datasets={"t": store.Data([0.0, 1.0], "s")})
 
     monkeypatch.setattr(demos_stage, "run", stub)
     paths = runner.Paths(tmp_path, "arm")
@@ -396,7 +397,7 @@ def test_a_changed_or_missing_config_file_makes_its_reader_stale(tmp_path):
     write_artifact(
         paths.output(stage), stage="demos", config=section_dump(cfg, stage.sections),
         inputs={str(csv.resolve()): hashlib.sha256(csv.read_bytes()).hexdigest(), **_model_input(cfg)}, seed=cfg.run.seed,
-        datasets={"t": artifacts.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage),
+        datasets={"t": store.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage),
     )
     assert runner.stage_status(stage, cfg, paths, {}) == runner.Status("demos", "fresh", "", Artifact(paths.output(stage), "demos").attrs["content_sha256"])
     csv.write_text("t,q\n0,1\n")
@@ -414,7 +415,7 @@ def test_a_section_whose_keys_changed_names_the_keys_added_and_removed(tmp_path)
     stage = runner.pipeline_for(synthetic)["demos"]
     paths = runner.Paths(tmp_path, "arm")
     write_artifact(paths.output(stage), stage="demos", config=section_dump(synthetic, stage.sections), inputs=_model_input(synthetic),
-                   seed=0, datasets={"t": artifacts.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage))
+                   seed=0, datasets={"t": store.Data([0.0, 1.0], "s")}, attrs=runner.code_attrs(stage))
     assert runner.stage_status(stage, synthetic, paths, {}).fresh
     recorded = load_config(tmp_path / "configs" / "arm.yaml", ["run.name=arm", "report.seeds=[]", "demos={kind: file, path: d.csv, dt: 0.02}"])
     status = runner.stage_status(stage, recorded, paths, {})
@@ -519,7 +520,7 @@ def test_the_lock_is_released_when_its_holder_dies_and_the_next_holder_cleans_it
     paths = runner.Paths(tmp_path, "toy")
     marker = tmp_path / "held"
     code = (
-        "import time\nfrom pathlib import Path\nfrom pipeline import runner\n"
+        "import time\nfrom pathlib import Path\nfrom pipeline.experiments import runner\n"
         f"p = runner.Paths(Path({str(tmp_path)!r}), 'toy')\n"
         "with runner.locked(p):\n"
         "    (p.runs / 'demos.h5.tmp-1').write_text('half')\n"

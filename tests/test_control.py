@@ -102,7 +102,7 @@ def test_the_reference_is_a_motion_of_the_double_integrator_and_is_tracked_to_th
 
 
 def test_the_mic_figures_render_from_the_artifact(icub_control):
-    from pipeline.artifacts import Artifact
+    from pipeline.store import Artifact
     from pipeline.report.mic import figures_from_artifact
 
     art = Artifact(icub_control / "runs" / "icub_transport" / "control.h5", "control")

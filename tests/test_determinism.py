@@ -11,7 +11,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.artifacts import Artifact
+from pipeline.store import Artifact
 from pipeline.core.crkr import Crkr
 from tests.conftest import REPO, SMALL, lamic, run_shipped
 
@@ -80,13 +80,13 @@ def test_config_paths_are_resolved_and_reported(tmp_path, monkeypatch):
     assert f"robot.urdf = {REPO / 'tests' / 'data' / 'arm4.urdf'} (read by demos, fuse" in out
 
 
-def test_no_pickle_anywhere_and_hdf5_is_read_only_through_artifacts():
+def test_no_pickle_anywhere_and_hdf5_is_read_only_through_the_store():
     sources = [p for folder in ("pipeline", "cli") for p in (REPO / folder).rglob("*.py")]
     for path in sources:
         text = path.read_text()
         assert not re.search(r"\bimport pickle\b|\bfrom pickle\b|allow_pickle=True|\.to_pickle|read_pickle", text), path
-        if path.name != "artifacts.py":
-            assert "h5py.File(" not in text, f"{path} reads HDF5 past pipeline.artifacts"
+        if (REPO / "pipeline" / "store") not in path.parents:
+            assert "h5py.File(" not in text, f"{path} reads HDF5 past pipeline.store"
 
 
 @settings(max_examples=40, deadline=None)

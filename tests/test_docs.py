@@ -1,7 +1,7 @@
 """README.md agrees with the code (issue 15, item 7).
 
 The config table (section "## Config format") names every key of every config model in
-pipeline/config.py, nested keys included, and no key that does not exist. Its rules, which the
+pipeline/config/__init__.py, nested keys included, and no key that does not exist. Its rules, which the
 parser holds the table to:
 
 * a row is a section in backticks, optionally followed by "(toy)" or "(arm)" (other words in those

@@ -15,7 +15,7 @@ from pipeline.core.cdmp import avoidance_rollouts
 from pipeline.core.demos import synthetic_joint_demos
 from pipeline.core.fields import fajen
 from pipeline.core.metrics import procrustes_distance, procrustes_distance_batch
-from pipeline.stages.cdmp_model import fajen_batch
+from pipeline.stages.arm.cdmp_model import fajen_batch
 
 TOL = dict(rtol=1e-12, atol=1e-12)
 

@@ -1,4 +1,4 @@
-"""`lamic export RUN STAGE --csv DIR` and the one-line loader pipeline.artifacts.load (issue 15,
+"""`lamic export RUN STAGE --csv DIR` and the one-line loader pipeline.store.load (issue 15,
 item 6): every dataset as CSV with its unit in the header, an index, all files or none, and a
 damaged artifact refused with one line."""
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from pipeline.names import RULE
-from pipeline import artifacts
-from pipeline.artifacts import Data, load, write_artifact
+from pipeline import store
+from pipeline.store import Data, load, write_artifact
 from pipeline.errors import LamicError, StageOrderError
 from tests.conftest import lamic, tree_hashes
 
@@ -87,7 +87,7 @@ def test_export_writes_each_dataset_as_csv_with_units_in_the_header(run):
     assert ["rollouts.fajen.min_distance.csv", "rollouts/fajen/min_distance", "scalar", "float64", "m", "0.0625"] in index
     readme = (out / "README.txt").read_text()
     assert "runs/mine/cdmp.h5" in readme and "stage train-cdmp, run mine" in readme
-    assert not list(out.glob(f"*{artifacts.TMP_MARK}*"))
+    assert not list(out.glob(f"*{store.TMP_MARK}*"))
 
 
 def test_pandas_reads_an_export(run):
@@ -101,7 +101,7 @@ def test_a_real_stage_exports_every_dataset(workdir):
     assert lamic("run", "--config", "configs/toy.yaml", "--until", "train-cdmp", "--quiet").exit_code == 0
     result = lamic("export", "toy", "train-cdmp", "--csv", "csv")
     assert result.exit_code == 0, result.stderr
-    names = artifacts.Artifact(workdir / "runs" / "toy" / "cdmp.h5", "train-cdmp").dataset_names()
+    names = store.Artifact(workdir / "runs" / "toy" / "cdmp.h5", "train-cdmp").dataset_names()
     assert len(rows(workdir / "csv" / "index.csv")) == len(names) + 1
     assert rows(workdir / "csv" / "rollouts.fajen.q.csv")[0] == ["q_0 [m]", "q_1 [m]"]
 

@@ -15,7 +15,7 @@ from pipeline import verdicts  # noqa: E402
 from pipeline.core.metrics import min_distance  # noqa: E402
 from pipeline.report import arm, mic  # noqa: E402
 from pipeline.report.paper import field_parameters  # noqa: E402
-from pipeline.stages import report_arm  # noqa: E402
+from pipeline.stages.arm import report as report_arm  # noqa: E402
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.artifacts import HOLD_AT_ENV, HOLD_ENV, TMP_MARK
+from pipeline.store import HOLD_AT_ENV, HOLD_ENV, TMP_MARK
 from tests.conftest import LAMIC, SMALL, lamic, run_shipped, tree_hashes, wait_for
 
 TOY = "configs/toy.yaml"
@@ -112,7 +112,7 @@ TOY_FILES = {"evaluate": ["metrics.json"], "report": ["table1.csv", "table1.md",
 
 def outputs(root: Path) -> dict[str, str]:
     """tree_hashes but for the run lock, which holds the pid of its last holder (a subprocess), and
-    the stage cache's key locks, which exist while a key is computed (pipeline.cache)."""
+    the stage cache's key locks, which exist while a key is computed (pipeline.experiments.cache)."""
     return {k: v for k, v in tree_hashes(root).items() if not k.endswith("/.lock") and "/.cache/locks/" not in k}
 
 
@@ -168,9 +168,9 @@ def _refusing(monkeypatch, stage: str, value: float) -> None:
 
     import numpy as np
 
-    from pipeline.artifacts import Data
+    from pipeline.store import Data
 
-    module = importlib.import_module(f"pipeline.stages.{stage}")
+    module = importlib.import_module(f"pipeline.stages.toy.{stage}")
     real = module.run
 
     def run(*args, **kwargs):
@@ -217,7 +217,7 @@ def _failing_disk(monkeypatch, target: str, code: str, when: str) -> None:
     (where NFS reports a full disk)."""
     import errno
 
-    from pipeline import artifacts
+    from pipeline import store
 
     def refuse():
         raise OSError(getattr(errno, code), DISK_ERRORS[code])
@@ -258,8 +258,8 @@ def _failing_disk(monkeypatch, target: str, code: str, when: str) -> None:
             refuse()
         return real_fsync(fd)
 
-    monkeypatch.setattr(artifacts, "open", opening, raising=False)
-    monkeypatch.setattr(artifacts.os, "fsync", fsync)
+    monkeypatch.setattr(store, "open", opening, raising=False)
+    monkeypatch.setattr(store.os, "fsync", fsync)
 
 
 @pytest.mark.parametrize(("stage", "target", "code", "when"), FULL, ids=[f"{s}-{Path(t).name}-{c}-{w}" for s, t, c, w in FULL])

@@ -97,7 +97,7 @@ from pipeline.core.mic import (  # noqa: E402
     push_response,
     spectral_radius,
 )
-from pipeline.stages.control import push_plan, push_statistics  # noqa: E402
+from pipeline.stages.arm.control import push_plan, push_statistics  # noqa: E402
 
 
 class PushSpec:

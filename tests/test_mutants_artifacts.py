@@ -1,4 +1,4 @@
-"""Store contracts the campaign found unchecked (pipeline/artifacts.py): a damaged artifact
+"""Store contracts the campaign found unchecked (pipeline/store.py): a damaged artifact
 hides nothing that sorts after it from the run's parameters, a report file can be staged into a
 report folder that does not exist yet, and a staging the disk refuses raises the disk's error."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline.artifacts import TMP_MARK, artifact_configs, stage_file
+from pipeline.store import TMP_MARK, artifact_configs, stage_file
 from tests.test_contracts_artifacts import publish
 
 
@@ -32,12 +32,12 @@ def test_a_staging_that_fails_before_its_temp_file_exists_raises_its_own_error(t
     # FileNotFoundError from cleaning up a temp file that was never made.
     import errno
 
-    from pipeline import artifacts
+    from pipeline import store
 
     def no_space(*_args, **_kw):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(artifacts, "open", no_space, raising=False)
+    monkeypatch.setattr(store, "open", no_space, raising=False)
     with pytest.raises(OSError) as err:
         stage_file(tmp_path / "reports" / "report.html", b"<html/>")
     assert err.value.errno == errno.ENOSPC

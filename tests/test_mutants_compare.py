@@ -1,11 +1,11 @@
-"""compare's side-by-side table (pipeline/compare.py): the change column is last minus first
+"""compare's side-by-side table (pipeline/experiments/compare.py): the change column is last minus first
 whatever the files between hold, and the params table says which column is which file."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline import compare
+from pipeline.experiments import compare
 from tests.test_contracts_compare import write
 
 

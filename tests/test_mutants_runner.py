@@ -1,9 +1,9 @@
-"""A toy run's seed companions (pipeline/runner.py seed_variant): the same experiment under the
+"""A toy run's seed companions (pipeline/experiments/runner.py seed_variant): the same experiment under the
 other seed, without the toy's set-ups, so `report.seeds` does not also rerun every set-up."""
 
 from __future__ import annotations
 
-from pipeline import runner
+from pipeline.experiments import runner
 from pipeline.config import load_config
 from tests.conftest import REPO
 

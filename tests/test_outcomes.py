@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from pipeline import verdicts
-from pipeline.baseline import ABS, REL
-from pipeline.compare import judge, read_baseline, read_metrics
+from pipeline.experiments.baseline import ABS, REL
+from pipeline.experiments.compare import judge, read_baseline, read_metrics
 from pipeline.config import load_config
 from pipeline.robots import make_robot
 from tests.conftest import REPO, SMALL, lamic, run_shipped

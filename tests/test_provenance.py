@@ -10,7 +10,7 @@ import shutil
 
 import pytest
 
-from pipeline.artifacts import load
+from pipeline.store import load
 from pipeline.config import load_config
 from tests.conftest import REPO, SMALL, TOY_CONFIGS, lamic
 

@@ -6,7 +6,7 @@ what these tests pin. numpy, h5py, the pydantic config models, pinocchio, matplo
 pandas and numba are loaded only by the commands that need them, never with the CLI itself.
 
 `lamic status` hashes every artifact of a run and of its companion runs; it does so through
-h5py's low-level API (pipeline.artifacts._Reader), and the last tests hold that reader to exactly
+h5py's low-level API (pipeline.store._Reader), and the last tests hold that reader to exactly
 what h5py's high-level calls give.
 """
 
@@ -23,8 +23,9 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline import artifacts, runner
-from pipeline.artifacts import Data, write_artifact
+from pipeline import store
+from pipeline.experiments import runner
+from pipeline.store import Data, write_artifact
 from pipeline.config import load_config, section_dump
 from pipeline.stages import TOY
 
@@ -32,8 +33,8 @@ REPO = Path(__file__).resolve().parents[1]
 HEAVY = ("numpy", "h5py", "pydantic", "scipy", "pandas", "matplotlib", "pinocchio", "numba")
 # pipeline modules a command loads only to compute: the runner, the store, the config models
 # (pydantic), the stage modules, the numerical core, the reports, the robot models
-COMPUTING = ("pipeline.runner", "pipeline.artifacts", "pipeline.config", "pipeline.core", "pipeline.report",
-             "pipeline.robots", "pipeline.compare", "pipeline.baseline", "pipeline.verdicts")
+COMPUTING = ("pipeline.experiments.runner", "pipeline.store", "pipeline.config", "pipeline.core", "pipeline.report",
+             "pipeline.robots", "pipeline.experiments.compare", "pipeline.experiments.baseline", "pipeline.verdicts")
 
 # Runs the CLI as the console script does, then prints, as its last line, the top-level
 # packages and the pipeline modules the process has loaded.
@@ -119,7 +120,7 @@ def test_status_loads_the_store_and_the_config_but_no_stage_core_robot_or_plotti
     assert [line.split()[:2] for line in lines[1:]] == [[s.name, "missing"] for s in TOY[1:]]
     # what status needs: the config models, the store and its numerics
     assert {"numpy", "h5py", "pydantic"} <= packages
-    assert {"pipeline.config", "pipeline.runner", "pipeline.artifacts"} <= modules
+    assert {"pipeline.config", "pipeline.experiments.runner", "pipeline.store"} <= modules
     # and nothing else: no stage module, no numerical core, no robot model, no plotting
     assert sorted(m for m in ("scipy", "pandas", "matplotlib", "pinocchio", "numba") if m in packages) == []
     assert sorted(m for m in modules if m.startswith(("pipeline.stages.", "pipeline.core", "pipeline.report", "pipeline.robots"))) == [
@@ -132,14 +133,14 @@ def test_status_loads_the_store_and_the_config_but_no_stage_core_robot_or_plotti
 
 
 def _high_level(path: Path) -> tuple[dict, dict]:
-    """The attributes and datasets as pipeline.artifacts read them before the low-level reader."""
+    """The attributes and datasets as pipeline.store read them before the low-level reader."""
     with h5py.File(path, "r") as f:
-        attrs = {k: artifacts._plain(v) for k, v in f.attrs.items()}
+        attrs = {k: store._plain(v) for k, v in f.attrs.items()}
         arrays = {}
 
         def visit(name, obj):
             if isinstance(obj, h5py.Dataset):
-                arrays[name] = (obj[()], artifacts._plain(obj.attrs.get("units", "")))
+                arrays[name] = (obj[()], store._plain(obj.attrs.get("units", "")))
 
         f.visititems(visit)
     return attrs, arrays
@@ -147,7 +148,7 @@ def _high_level(path: Path) -> tuple[dict, dict]:
 
 def _low_level(path: Path) -> tuple[dict, dict]:
     with h5py.File(path, "r") as f:
-        return artifacts._Reader(f).attrs(), artifacts._Reader(f).datasets()
+        return store._Reader(f).attrs(), store._Reader(f).datasets()
 
 
 def _same(a, b) -> bool:
@@ -211,5 +212,5 @@ def test_the_content_hash_and_attributes_of_a_written_artifact_are_those_h5py_re
     )
     _assert_same_reads(path)
     attrs, arrays = _high_level(path)
-    art = artifacts.Artifact(path, "demos")
-    assert art.content_hash() == artifacts._content_hash(attrs, arrays) == art.attrs["content_sha256"]
+    art = store.Artifact(path, "demos")
+    assert art.content_hash() == store._content_hash(attrs, arrays) == art.attrs["content_sha256"]

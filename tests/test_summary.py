@@ -9,7 +9,7 @@ import re
 import pandas as pd
 import pytest
 
-from pipeline import summary
+from pipeline.experiments import summary
 from tests.conftest import run_shipped
 
 GRID = {"a": [0.35, 0.0], "b": [0.35, 0.02], "c": [0.4, 0.0], "d": [0.4, 0.02]}

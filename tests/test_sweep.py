@@ -16,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import cache
+from pipeline.experiments import cache
 from pipeline.config import load_config
 from tests.conftest import LAMIC, REPO, SMALL, TOY_CONFIGS
 

@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.compare import read_metrics
+from pipeline.experiments.compare import read_metrics
 from pipeline.report.paper import TABLE1
-from pipeline.stages.evaluate import together_sentence
+from pipeline.stages.toy.evaluate import together_sentence
 from pipeline.verdicts import HEADER, from_json
 from tests.conftest import run_shipped
 

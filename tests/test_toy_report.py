@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.artifacts import Artifact
+from pipeline.store import Artifact
 from pipeline.config import load_config
-from pipeline.stages import report
+from pipeline.stages.toy import report
 from tests.conftest import REPO, lamic
 
 RUNS = {"own": [], "bumpy": ["demos.bump=0.08"], "slow": ["demos.duration=0.6"]}

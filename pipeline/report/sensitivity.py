@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact
+from pipeline.store import Artifact
 from pipeline.errors import StageOrderError
 from pipeline.verdicts import HOLDS
 

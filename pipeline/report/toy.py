@@ -2,7 +2,7 @@
 from a run's artifacts (and those of its companion set-ups).
 
 Every sentence here is computed from the numbers it states: the verdicts come from
-pipeline.stages.evaluate.claim_verdicts (thresholds in pipeline.verdicts), never from text written
+pipeline.stages.toy.evaluate.claim_verdicts (thresholds in pipeline.verdicts), never from text written
 before the run.
 """
 
@@ -22,7 +22,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm  # noqa
 from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
 from pipeline.report.paper import TABLE1, field_parameters  # noqa: E402
-from pipeline.stages.evaluate import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, together_sentence  # noqa: E402
+from pipeline.stages.toy.evaluate import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, together_sentence  # noqa: E402
 from pipeline.verdicts import HEADER, HOLDS, Verdict  # noqa: E402
 
 FIELDS = ("khatib", "fajen")

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # only for the annotations: `lamic --help` must not load numpy, h5py or pydantic
     import numpy as np
 
-    from pipeline.artifacts import Artifact, Data
+    from pipeline.store import Artifact, Data
     from pipeline.config import Config
 
 
@@ -62,7 +62,7 @@ class Stage:
         the same experiment), the stage of theirs whose artifact it reads. It gets them in its
         inputs as ``"companion:<run name>"``.
     shared : bool
-        Whether runs may share its result through the stage cache (pipeline.cache): False for a
+        Whether runs may share its result through the stage cache (pipeline.experiments.cache): False for a
         stage whose output names its run (a report), so equal inputs do not make equal outputs.
     """
 

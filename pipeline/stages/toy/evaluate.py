@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core.metrics import min_distance, procrustes_distance, rmse
 from pipeline.report.paper import TABLE1

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import provenance
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import document, toy

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import provenance, verdicts
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel

@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import demos as demos_core
 from pipeline.core import dmp as dmp_core
 from pipeline.stages.base import StageResult
-from pipeline.stages.evaluate import MAGNITUDE_RATIO, claim_ratios, path_metrics, resample
-from pipeline.stages.train_cdmp import coupling_for
+from pipeline.stages.toy.evaluate import MAGNITUDE_RATIO, claim_ratios, path_metrics, resample
+from pipeline.stages.toy.train_cdmp import coupling_for
 
 METRICS = ("rmse", "procrustes", "min_obstacle_distance")
 UNITS = {"rmse": "m", "procrustes": "1", "min_obstacle_distance": "m"}

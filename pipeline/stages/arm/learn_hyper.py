@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import progress
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import dmp as dmp_core
 from pipeline.core import landscape as land
@@ -72,7 +72,7 @@ from pipeline.core.crkr import Crkr
 from pipeline.core.metrics import procrustes_distance_batch
 from pipeline.errors import LamicError
 from pipeline.robots import make_robot
-from pipeline.stages import cdmp_model
+from pipeline.stages.arm import cdmp_model
 from pipeline.stages.base import StageResult
 from pipeline.verdicts import HELDOUT_SAFE, REGRET, judge
 

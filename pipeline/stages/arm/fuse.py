@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import fusion
 from pipeline.core.gmm import Gmm, gmr

@@ -6,13 +6,13 @@ computed from the config sections the stage reads as they are now (and from the 
 stochastic stage), from input artifacts whose content is what it recorded and from input files
 (robot.urdf, demos.path, and the URDF robot.model resolves to in the icub-models wheel) whose
 bytes are those it recorded, every report file it wrote (recorded relative to reports/<run>/) is
-unchanged, the code the stage runs is the code it ran (pipeline.codehash: its module and the lamic
+unchanged, the code the stage runs is the code it ran (pipeline.experiments.codehash: its module and the lamic
 modules that imports, compared as parsed code), and every upstream stage is fresh. Only content
 counts: ``touch`` changes nothing, and a comment, blank line or key order in the YAML, or a comment
 or docstring in the code, changes nothing either because validated sections and parsed code are
 compared.
 
-numpy (and through pipeline.artifacts, h5py) is imported where it is used: `lamic status` loads
+numpy (and through pipeline.store, h5py) is imported where it is used: `lamic status` loads
 no stage module and `lamic --help` not even this one (issue 13, a fast start).
 """
 
@@ -26,8 +26,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pipeline
-from pipeline import artifacts, cache, codehash
-from pipeline.artifacts import Artifact
+from pipeline import store
+from pipeline.experiments import cache, codehash
+from pipeline.store import Artifact
 from pipeline.config import PATH_KEYS, Config, load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
 from pipeline.stages import PIPELINES, Stage, StageResult
@@ -108,7 +109,7 @@ def imported_overrides(paths: Paths) -> list[str]:
 def remember_import(paths: Paths, overrides: list[str], file: Path) -> None:
     """Record that the run's demos are imported from ``file`` by ``overrides`` (under ``locked``)."""
     record = {"overrides": overrides, "file": str(file.resolve()), "sha256": _file_hash(file)}
-    artifacts.write_file_atomic(paths.runs / IMPORT, (json.dumps(record, indent=2) + "\n").encode())
+    store.write_file_atomic(paths.runs / IMPORT, (json.dumps(record, indent=2) + "\n").encode())
 
 
 def forget_import(paths: Paths) -> bool:
@@ -206,7 +207,7 @@ def _file_hash(path: Path) -> str | None:
     """sha256 of an input file, or None if it is missing or no readable regular file (a FIFO is
     refused without blocking)."""
     try:
-        return artifacts.file_digest(path, "")
+        return store.file_digest(path, "")
     except (OSError, StageOrderError):
         return None
 
@@ -229,7 +230,7 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
     try:
         art = Artifact(path, stage.name)
         content = art.content_hash()
-    except artifacts.Damaged as err:  # not a file, not HDF5, damaged attributes or objects
+    except store.Damaged as err:  # not a file, not HDF5, damaged attributes or objects
         return Status(stage.name, "incomplete", f"{path.name}: {err.message}")
     except StageOrderError as err:
         return Status(stage.name, "incomplete", str(err).removeprefix(f"{path}: "))
@@ -284,10 +285,10 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
         target = paths.reports / rel
         shown = _shown(target, paths)
         try:
-            got = artifacts.file_digest(target, stage.name)
+            got = store.file_digest(target, stage.name)
         except FileNotFoundError:
             return stale(f"{shown} is missing")
-        except artifacts.Damaged as err:
+        except store.Damaged as err:
             return stale(f"{shown}: {err.message}")
         if got != digest:
             return stale(f"{shown} was changed after it was written")
@@ -296,7 +297,7 @@ def stage_status(stage: Stage, config: Config, paths: Paths, upstream: dict[str,
 
 def code_attrs(stage: Stage) -> dict[str, str]:
     """The artifact attribute that records the code a stage runs: {"code": JSON {file: hash}}."""
-    return {"code": artifacts.canonical_json(codehash.stage_code(stage.module))}
+    return {"code": store.canonical_json(codehash.stage_code(stage.module))}
 
 
 def _code_changes(art: Artifact, stage: Stage) -> list[str] | None:
@@ -353,7 +354,7 @@ def locked(paths: Paths):
         os.pwrite(fd, str(os.getpid()).encode(), 0)
         for folder in (paths.runs, paths.reports):
             if folder.is_dir():
-                for stray in folder.glob(f"*{artifacts.TMP_MARK}*"):
+                for stray in folder.glob(f"*{store.TMP_MARK}*"):
                     if not stray.is_dir() or stray.is_symlink():
                         try:
                             stray.unlink(missing_ok=True)
@@ -447,12 +448,12 @@ def _open_lock(lock_path: Path) -> int:
         if err.errno == errno.ELOOP or stat.S_ISLNK(mode):
             raise LamicError(f"{lock_path}: a symbolic link where lamic keeps the run lock; remove it") from None
         if not stat.S_ISREG(mode):
-            raise LamicError(f"{lock_path}: {artifacts._kind(mode)} where lamic keeps the run lock; remove it") from None
+            raise LamicError(f"{lock_path}: {store._kind(mode)} where lamic keeps the run lock; remove it") from None
         raise LamicError(f"{lock_path}: cannot open the run lock: {err.strerror or err}") from None
     info = os.fstat(fd)
     problem = None
     if not stat.S_ISREG(info.st_mode):
-        problem = f"{artifacts._kind(info.st_mode)} where lamic keeps the run lock"
+        problem = f"{store._kind(info.st_mode)} where lamic keeps the run lock"
     elif info.st_nlink != 1:
         problem = f"a file with {info.st_nlink} names (hard links) where lamic keeps the run lock"
     elif info.st_size > 32:
@@ -491,7 +492,7 @@ def execute(
     """Run one stage whose inputs are fresh and publish its artifact. Call under ``locked``.
 
     ``upstream`` is the caller's ``statuses`` of this very moment, if it has them. A shared stage
-    whose key (pipeline.cache) is in the stage cache is not computed: its cached result is
+    whose key (pipeline.experiments.cache) is in the stage cache is not computed: its cached result is
     published into this run; ``force`` computes it anyway, ``use_cache`` False bypasses the cache.
     Returns the artifact's path and the stage's result (for its summary and warnings).
     """
@@ -547,10 +548,10 @@ def _publish(stage: Stage, config: Config, paths: Paths, recorded: dict[str, str
     # The stage's outputs become visible together, and only once its artifact is accepted: the
     # artifact is built and checked first (a refused one writes nothing), then it and the report
     # files it lists are written as temp files, and the commit moves them all into place. Any
-    # failure or interruption before the commit removes every temp file (artifacts.Publication).
+    # failure or interruption before the commit removes every temp file (store.Publication).
     out = paths.output(stage)
-    files = {rel: artifacts.sha256_bytes(data) for rel, data in result.files.items()}
-    with artifacts.Publication() as publication:
+    files = {rel: store.sha256_bytes(data) for rel, data in result.files.items()}
+    with store.Publication() as publication:
         publication.artifact(
             out,
             stage=stage.name,
@@ -598,5 +599,5 @@ def _run_records(config: Config) -> dict[str, bytes]:
 
 def _stage_key(name: str) -> int:
     """A stable integer per stage name, so each stage draws its own random stream from the seed."""
-    return int(artifacts.sha256_text(name)[:8], 16)
+    return int(store.sha256_text(name)[:8], 16)
 

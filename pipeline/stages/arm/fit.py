@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config, gmm_bound, refuse_size
 from pipeline.core.gmm import fit_gmm
 from pipeline.errors import LamicError

@@ -8,12 +8,12 @@ What a run was made with comes from runs/<run>/provenance.json (the config file 
 as `lamic status` computes them, or against runs/<run>/config.yaml (the resolved config) where
 the config file is gone. A run made before lamic wrote these
 records is still listed, with "?" for what only they would tell. Its metrics are
-reports/<run>/metrics.json (pipeline.compare.read_metrics).
+reports/<run>/metrics.json (pipeline.experiments.compare.read_metrics).
 
-Stage states hash every artifact (pipeline.runner.statuses), which is most of the cost, measured
+Stage states hash every artifact (pipeline.experiments.runner.statuses), which is most of the cost, measured
 on this project's 2-core machine: about 27 ms per toy run and 70 ms per arm run, and as much
 again for each companion run its report shows (report.seeds, report.setups; a sweep's variants
-have none). About half of it is pipeline.codehash finding each stage's code again for every
+have none). About half of it is pipeline.experiments.codehash finding each stage's code again for every
 stage of every run. 30 toy runs list in 0.8 s, 1.3 s with the imports (pandas, h5py, pydantic).
 """
 
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
 UNKNOWN = "?"  # what a run made before lamic recorded its provenance cannot tell
 NOT_RECORDED = "no config recorded in runs/"  # why such a run has no states
-RECORDS = ("provenance.json", "config.yaml")  # pipeline.runner._run_records
+RECORDS = ("provenance.json", "config.yaml")  # pipeline.experiments.runner._run_records
 MAX_RECORD = 1 << 20  # bytes of provenance.json read; lamic writes some 10 kB
 STATE_ORDER = ("incomplete", "stale", "missing")  # the states a summary names, worst first
 
@@ -91,9 +91,9 @@ def run_config(root: Path, run: str, record: dict | None) -> Config | None:
 
 
 def states(root: Path, run: str, config: Config | None):
-    """The run's stage statuses by stage (pipeline.runner.Status), or a text saying why there are
+    """The run's stage statuses by stage (pipeline.experiments.runner.Status), or a text saying why there are
     none: it has no config.yaml, or its states cannot be computed (a companion's config is gone)."""
-    from pipeline import runner
+    from pipeline.experiments import runner
 
     if config is None:
         return f"{NOT_RECORDED}{run}/ (made before lamic recorded it)"
@@ -119,7 +119,7 @@ def state_summary(statuses) -> str:
 
 def metrics(root: Path, run: str) -> tuple[dict[str, float], str]:
     """The run's metrics from reports/<run>/metrics.json, and "" or why there are none."""
-    from pipeline.compare import read_metrics
+    from pipeline.experiments.compare import read_metrics
 
     path = Path(root) / "reports" / run / "metrics.json"
     if not path.exists():
@@ -275,7 +275,7 @@ def _parameters(root: Path, run: str, config: Config | None, record: dict | None
     elif isinstance((record or {}).get("resolved"), dict):
         resolved, source = record["resolved"], f"runs/{run}/provenance.json"
     else:
-        from pipeline.artifacts import artifact_configs
+        from pipeline.store import artifact_configs
 
         resolved, source = artifact_configs(Path(root) / "runs" / run), f"as recorded by runs/{run}/*.h5"
     flat = _flatten(resolved)

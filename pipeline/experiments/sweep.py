@@ -13,7 +13,7 @@ process per core, or an existing cluster (``scheduler``) whose workers have lami
 see the same runs/ folder. Each task brings its variant up to date through the runner, so a rerun
 computes only what is stale or missing, and a sweep stopped half-way resumes where it stopped.
 
-Work shared between variants is done once through the stage cache (pipeline.cache), not through
+Work shared between variants is done once through the stage cache (pipeline.experiments.cache), not through
 the task graph: a stage's key is known only once its inputs exist, the cache's per-key lock makes
 the first worker compute and the others wait and reuse, and the same sharing then holds between
 sweeps and plain `lamic run`s. A sweep over obstacle positions computes demos, fit and fuse once.
@@ -263,7 +263,7 @@ def _digest(row: dict) -> str:
 def run_variant(root: str, base: str, overrides: tuple[str, ...], until: str | None) -> dict:
     """Bring one variant up to date (a Dask task; also callable directly). Returns its record:
     run, seconds, the stages computed, reused from the cache and fresh, and its error or None."""
-    from pipeline import runner
+    from pipeline.experiments import runner
     from pipeline.config import load_config
 
     start = time.perf_counter()
@@ -290,7 +290,7 @@ def run_variant(root: str, base: str, overrides: tuple[str, ...], until: str | N
 def plan(sweep: Sweep, root: Path) -> list[tuple[Variant, dict[str, str]]]:
     """What each variant would compute: {stage: its state and reason} of every stage that is not
     fresh (up to ``until``), without running anything (--dry-run)."""
-    from pipeline import runner
+    from pipeline.experiments import runner
     from pipeline.config import load_config
 
     out = []
@@ -355,5 +355,5 @@ def _refuse_run_folder(root: Path, name: str) -> None:
 
 
 def variants_table(results: list[tuple[Variant, dict]]) -> list[dict]:
-    """The variants as pipeline.summary takes them: name, run, values, seed, error."""
+    """The variants as pipeline.experiments.summary takes them: name, run, values, seed, error."""
     return [{"name": v.name, "run": v.run, "values": v.values, "seed": v.seed, "error": r.get("error")} for v, r in results]

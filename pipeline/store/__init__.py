@@ -8,7 +8,7 @@ Layout of ``runs/<run>/<stage>.h5``:
   (the validated sections as canonical JSON), ``config_sha256``, ``inputs`` (JSON: input file
   name -> content hash), ``seed``, ``lamic_version``, ``created_utc``, ``files`` (JSON: report
   file, relative to reports/<run>/ -> sha256, for stages that also write files outside the run
-  folder), ``code`` (JSON: lamic file -> hash of the code the stage ran, pipeline.codehash),
+  folder), ``code`` (JSON: lamic file -> hash of the code the stage ran, pipeline.experiments.codehash),
   ``content_sha256``, and ``complete`` written last;
 * datasets under slash-separated names, each with a ``units`` attribute.
 
@@ -16,7 +16,7 @@ The content hash covers the datasets (name, dtype, shape, bytes, units) and the 
 describe what was computed. It leaves out ``created_utc``, ``lamic_version``, ``seed`` and
 ``run``: two identical computations have the same content hash, though their files differ
 byte-wise, a stage that draws no random numbers gives the same content whatever the seed, and
-equal computations in two runs are equal (the stage cache, pipeline.cache).
+equal computations in two runs are equal (the stage cache, pipeline.experiments.cache).
 
 Writing goes through ``Publication``: a stage's artifact (built in memory and checked) and its
 report files are staged as temp files and published together, or not at all. Reading goes
@@ -26,13 +26,13 @@ file, unreadable, not HDF5, damaged) becomes a one-line StageOrderError naming i
 Reading an artifact from Python takes one line: ``load`` returns every dataset as a numpy array
 with its unit, through ``Artifact`` (so a damaged or incomplete file is refused with one line)::
 
-    from pipeline.artifacts import load; data = load("runs/toy/cdmp.h5")
+    from pipeline.store import load; data = load("runs/toy/cdmp.h5")
     values, unit = data["rollouts/fajen/x"]          # an ndarray (201, 2) and "m"
 
 pandas cannot open these files itself (``pd.read_hdf`` needs PyTables, and the layout is plain
 h5py datasets, not a pandas store); make a DataFrame per dataset instead, e.g.
 ``pd.DataFrame(data["rollouts/fajen/x"][0], columns=["x_0", "x_1"])``, or write the CSV files
-`lamic export RUN STAGE --csv DIR` makes (pipeline/export.py: one per dataset, units in the
+`lamic export RUN STAGE --csv DIR` makes (pipeline/experiments/export.py: one per dataset, units in the
 header) and ``pd.read_csv`` them.
 
 numpy and h5py are imported by the functions that use them, not with this module: the CLI imports

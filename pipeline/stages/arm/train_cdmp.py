@@ -17,14 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config, lqt_bound, refuse_size, rollout_bound, steps_bound
 from pipeline.core import dmp as dmp_core
 from pipeline.core import fields
 from pipeline.core.cdmp import avoidance_rollouts
 from pipeline.errors import LamicError
 from pipeline.robots import make_robot
-from pipeline.stages import cdmp_model
+from pipeline.stages.arm import cdmp_model
 from pipeline.stages.base import StageResult
 
 

@@ -1,6 +1,6 @@
 """A sweep's results in one table and one page: reports/<sweep>/summary.csv and summary.html.
 
-``table`` gathers one row per variant of a sweep (pipeline.sweep): its swept values and its
+``table`` gathers one row per variant of a sweep (pipeline.experiments.sweep): its swept values and its
 metrics, read from reports/<sweep>/<variant>/metrics.json. ``write`` publishes the table as CSV,
 for pandas, and as a self-contained HTML page (figures inline as PNG data URIs, in the style of
 pipeline.report.document) that shows:
@@ -59,7 +59,7 @@ def table(root: Path, variants: list[dict]) -> pd.DataFrame:
     """
     import pandas as pd
 
-    from pipeline.compare import read_metrics
+    from pipeline.experiments.compare import read_metrics
 
     keys = _swept_columns(variants)
     rows = []
@@ -151,7 +151,7 @@ def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None 
     """Write reports/<sweep>/summary.csv (``table``, every metric at full precision) and
     reports/<sweep>/summary.html (see the module docstring); return their paths. Both are drawn
     before either is written, and they are published together or not at all."""
-    from pipeline.artifacts import Publication
+    from pipeline.store import Publication
 
     frame = table(root, variants)
     folder = Path(root) / "reports" / sweep

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config, SyntheticDemos, ToyConfig
 from pipeline.core import demos as demos_core
 from pipeline.errors import LamicError, StageOrderError
@@ -318,7 +318,7 @@ def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
     most MAX_DEMOS demonstrations and MAX_SAMPLES samples in all; finite values; and, when the
     file names its joints, the joints of ``robot.joints`` in the same order.
 
-    HDF5 is read through pipeline.artifacts only, whose Artifact.array reads a dataset before it
+    HDF5 is read through pipeline.store only, whose Artifact.array reads a dataset before it
     checks its shape: the bound on M and K holds once t and q are read.
     """
     try:

@@ -2,7 +2,7 @@
 
 A stage's *key* is the sha256 of everything its result depends on: the stage, the config sections
 it reads, its seed if it draws, the content of its input artifacts, the bytes of its input files,
-its code (pipeline.codehash) and lamic's version. Two runs whose stage has the same key compute
+its code (pipeline.experiments.codehash) and lamic's version. Two runs whose stage has the same key compute
 the same thing, so the second takes the first's result: a sweep over obstacle positions computes
 demos, fit and fuse once.
 
@@ -35,8 +35,8 @@ import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
-from pipeline import artifacts
-from pipeline.artifacts import Artifact
+from pipeline import store
+from pipeline.store import Artifact
 from pipeline.errors import LamicError, StageOrderError
 
 FOLDER = ".cache"  # under runs/
@@ -48,7 +48,7 @@ def key(stage, config_sections: dict, seed: int | None, inputs: dict[str, str], 
     artifact file name -> content hash, input file path -> sha256."""
     import pipeline
 
-    return artifacts.sha256_text(artifacts.canonical_json({
+    return store.sha256_text(store.canonical_json({
         "stage": stage.name,
         "config": config_sections,
         "seed": seed,
@@ -110,7 +110,7 @@ class Cache:
                 raise ValueError("artifact changed")
             files = {rel: folder / "files" / rel for rel in record["files"]}
             for rel, digest in record["files"].items():
-                if artifacts.file_digest(files[rel], stage) != digest:
+                if store.file_digest(files[rel], stage) != digest:
                     raise ValueError(f"{rel} changed")
         except FileNotFoundError:
             return None
@@ -132,7 +132,7 @@ class Cache:
             for rel, path in files.items():
                 (tmp / "files" / rel).parent.mkdir(parents=True, exist_ok=True)
                 _link(path, tmp / "files" / rel)
-                digests[rel] = artifacts.file_digest(tmp / "files" / rel, stage)
+                digests[rel] = store.file_digest(tmp / "files" / rel, stage)
             content = Artifact(tmp / "artifact.h5", stage).attrs["content_sha256"]
             record = {"stage": stage, "content": content, "files": digests, "computed_by": run}
             (tmp / ENTRY).write_text(json.dumps(record, indent=2) + "\n")
@@ -188,13 +188,13 @@ class Cache:
     def materialized(self, hit: tuple[Path, dict[str, Path], dict], stage: str):
         """A cache entry as the StageResult its stage returned: datasets, its own attributes and
         report files, ready to publish into another run."""
-        from pipeline.artifacts import Data
+        from pipeline.store import Data
         from pipeline.stages.base import StageResult
 
         path, files, record = hit
         art = Artifact(path, stage)
         return StageResult(
-            datasets={name: Data(values, units) for name, (values, units) in artifacts.load(path, stage).items()},
+            datasets={name: Data(values, units) for name, (values, units) in store.load(path, stage).items()},
             attrs={k: v for k, v in art.attrs.items() if k not in WRITTEN_BY_LAMIC},
             files={rel: p.read_bytes() for rel, p in files.items()},
             summary=f"reused from the stage cache (computed by run {record.get('computed_by', '?')})",
@@ -202,7 +202,7 @@ class Cache:
         )
 
 
-# The attributes write_artifact sets itself (pipeline.artifacts._prepare and _image); the rest are
+# The attributes write_artifact sets itself (pipeline.store._prepare and _image); the rest are
 # the stage's own. The runner adds "code" again when it publishes.
 WRITTEN_BY_LAMIC = {"schema", "stage", "run", "config", "config_sha256", "inputs", "seed", "files", "code",
                     "lamic_version", "created_utc", "content_sha256", "complete"}

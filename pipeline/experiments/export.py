@@ -16,9 +16,9 @@ dataset, shape, dtype and unit (and the value of a scalar), and ``README.txt`` n
 they came from. Numbers are written as Python writes them: the shortest text that reads back to the
 same float.
 
-The artifact is read through ``pipeline.artifacts.load`` (``Artifact``), so a missing, incomplete or
+The artifact is read through ``pipeline.store.load`` (``Artifact``), so a missing, incomplete or
 damaged file is refused with one line before anything is written. Every file is built in memory
-first and then published together through ``artifacts.Publication``: an export either writes all
+first and then published together through ``store.Publication``: an export either writes all
 its files or none (files of an earlier export under the same names are replaced; others in DIR are
 left alone).
 """
@@ -30,7 +30,7 @@ import io
 import re
 from pathlib import Path
 
-from pipeline import artifacts
+from pipeline import store
 from pipeline.errors import LamicError
 from pipeline.stages import PIPELINES
 
@@ -105,8 +105,8 @@ def export(run_folder: Path, stage: str, folder: Path) -> tuple[list[Path], list
     if stage not in names:
         raise LamicError(f"stage {stage!r}: not a stage; the stages are {', '.join(names)}")
     path = Path(run_folder) / names[stage]
-    data = artifacts.load(path, stage)
-    art = artifacts.Artifact(path, stage)
+    data = store.load(path, stage)
+    art = store.Artifact(path, stage)
     warnings = []
     if art.content_hash() != art.attrs.get("content_sha256"):
         warnings.append(f"{path} was modified after it was written (`lamic status` calls it stale); exported as it is now")
@@ -126,7 +126,7 @@ def export(run_folder: Path, stage: str, folder: Path) -> tuple[list[Path], list
     files[INDEX] = _csv(["file", "dataset", "shape", "dtype", "unit", "value"], index_rows)
     files[README] = _readme(path, stage, art, len(data)).encode("utf-8")
     written = []
-    with artifacts.Publication() as publication:
+    with store.Publication() as publication:
         for name, content in files.items():
             target = Path(folder) / name
             publication.file(target, content)
@@ -135,7 +135,7 @@ def export(run_folder: Path, stage: str, folder: Path) -> tuple[list[Path], list
     return written, warnings
 
 
-def _readme(path: Path, stage: str, art: artifacts.Artifact, count: int) -> str:
+def _readme(path: Path, stage: str, art: store.Artifact, count: int) -> str:
     attrs = art.attrs
     return (
         f"CSV export of {path} by `lamic export`: {count} datasets of stage {stage}, run {art.run or '(unnamed)'}.\n"

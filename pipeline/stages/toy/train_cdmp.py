@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import dmp as dmp_core
 from pipeline.core import fields as fields_core

@@ -90,7 +90,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import verdicts
-from pipeline.artifacts import Artifact, Data
+from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import mic, stats
 from pipeline.errors import LamicError

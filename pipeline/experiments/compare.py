@@ -1,7 +1,7 @@
 """`lamic compare`: a run's metrics against a statistical baseline, or several runs side by side.
 
 Two files, ``NEW BASELINE``: each metric of the baseline is judged by the tolerance the baseline
-stores for it (pipeline.baseline derives it from the spread over seeds), on the metric's scale
+stores for it (pipeline.experiments.baseline derives it from the spread over seeds), on the metric's scale
 (``linear``, or ``log``: the mean and tolerance are of ln value, and the table shows the geometric
 mean and the tolerance as a factor):
 
@@ -94,11 +94,11 @@ class Row:
 # that a misspelt one is not silently ignored). A refusal is a LamicError naming the file and the
 # key path.
 #
-# A metrics file (pipeline.stages.evaluate, evaluate_arm) is either
+# A metrics file (pipeline.stages.toy.evaluate, evaluate_arm) is either
 #     {"metrics": {name: number}, "verdicts": [...], "flags": [...], "params": {...}}
 # (only "metrics" required; "verdicts" and "flags" must be lists, whose items compare never reads;
 # "params" an object, the run's config) or a flat object {name: number}. A baseline
-# (pipeline.baseline.document) is
+# (pipeline.experiments.baseline.document) is
 #     {"made": {configs, seeds, commit, machine, date}, "rule": str, "params": {...},
 #      "metrics": {name: {mean, std, n, better, tolerance, gated, [scale, deterministic, k]}}}
 # ("made" and "metrics" required). Numbers are finite floats (a JSON integer beyond the float
@@ -400,7 +400,7 @@ def params(path: Path) -> dict | None:
     run = reports.parent / "runs" / path.parent.relative_to(reports)  # a sweep's variant is <sweep>/<variant>
     if not run.is_dir():
         return None
-    from pipeline.artifacts import artifact_configs  # h5py only when a run's folder is there
+    from pipeline.store import artifact_configs  # h5py only when a run's folder is there
 
     return _file_names(_flatten(artifact_configs(run)))
 

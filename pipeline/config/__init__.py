@@ -764,7 +764,7 @@ class SyntheticDemos(Section):
 
 
 class FileDemos(Section):
-    """Recorded demonstrations from a CSV or HDF5 file; see pipeline.stages.demos for the format.
+    """Recorded demonstrations from a CSV or HDF5 file; see pipeline.stages.shared.demos for the format.
 
     ``path`` is relative to the config file's folder. ``dt`` is the step of the common time grid
     every demonstration is resampled to.
@@ -824,7 +824,7 @@ class Control(Section):
     configured field. Both readings of the precision (``full`` and ``position``) are computed on
     the same reference; ``precision`` names the one whose executed motion evaluate scores. The
     reference keeps the CDMP's positions and takes the velocities (27) needs for them, their
-    forward differences (pipeline.stages.control). The covariance is regularised by
+    forward differences (pipeline.stages.arm.control). The covariance is regularised by
     ``regularisation`` * I before it is inverted.
 
     The push experiment: at ``pushes`` instants spread evenly over [0, T - push_window], one
