@@ -15,6 +15,9 @@ RUN_NAME = re.compile(rf"{PART}(/{PART})?")
 RULE = ("1-64 letters, digits, '_' or '-', starting with a letter or digit, or a sweep's "
         "<sweep>/<variant>, two such names (no other '/', no '..')")
 NOT_RUN_FILES = {".lock", "summary.csv", "summary.html"}  # a run's lock alone, or a sweep's summary
+# Prefix of a companion run's artifact among a stage's inputs: "companion:<run name>"
+# (stages.base.Stage.companion_input; the runner hands them over, reports read them).
+COMPANION = "companion:"
 
 
 def run_names(base: Path) -> list[str]:

@@ -117,7 +117,7 @@ def report_block(config, files: dict[str, str]) -> list[tuple]:
 def files_read(inputs: dict) -> dict[str, str]:
     """{path: sha256} of every external file the given artifacts were made from, as each recorded
     it (an artifact's ``inputs`` name artifacts by file name, files by their absolute path)."""
-    from pipeline.stages.base import COMPANION
+    from pipeline.names import COMPANION
 
     return {
         key: digest

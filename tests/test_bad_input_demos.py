@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import LamicError
+from pipeline.stages.shared import demo_files
 from pipeline.stages.shared import demos as demos_stage
 from tests.conftest import REPO, lamic, tree_hashes
 
@@ -460,7 +461,7 @@ BOUNDS = {
 @pytest.mark.parametrize("case", list(BOUNDS))
 def test_every_size_is_bounded(work, monkeypatch, case):
     name, bound, kind, fragments = BOUNDS[case]
-    monkeypatch.setattr(demos_stage, name, bound)
+    monkeypatch.setattr(demo_files if hasattr(demo_files, name) else demos_stage, name, bound)  # the module that owns it
     if kind == "h5":
         demos_h5(work, lambda f: None)
         path = "d.h5"
@@ -475,7 +476,7 @@ def test_every_size_is_bounded(work, monkeypatch, case):
 
 
 def test_the_bounds_are_the_documented_sizes():
-    assert (demos_stage.MAX_DEMOS, demos_stage.MAX_SAMPLES, demos_stage.MAX_GRID) == (1000, 1_000_000, 100_000)
+    assert (demo_files.MAX_DEMOS, demo_files.MAX_SAMPLES, demos_stage.MAX_GRID) == (1000, 1_000_000, 100_000)
 
 
 def test_a_dataset_declared_huge_is_refused_before_it_is_read(work):

@@ -8,15 +8,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pipeline.names import COMPANION  # noqa: F401  (re-exported: the stages name companions' inputs with it)
+
 if TYPE_CHECKING:  # only for the annotations: `lamic --help` must not load numpy, h5py or pydantic
     import numpy as np
 
-    from pipeline.store import Artifact, Data
     from pipeline.config import Config
-
-
-# Prefix of a companion run's artifact among a stage's inputs: "companion:<run name>".
-COMPANION = "companion:"
+    from pipeline.store import Artifact, Data
 
 
 @dataclass
