@@ -1,16 +1,19 @@
-"""Typed configs: safe YAML, strict validation, defaults and overrides."""
+"""Typed configs: safe YAML, strict validation, defaults and overrides; the package's layout."""
 
 from __future__ import annotations
 
+import ast
 import re
 from pathlib import Path
 
 import pytest
 
+import pipeline.config
 from pipeline.config import load_config
 from pipeline.errors import LamicError
 
-TOY = Path(__file__).resolve().parents[1] / "configs" / "toy.yaml"
+REPO = Path(__file__).resolve().parents[1]
+TOY = REPO / "configs" / "toy.yaml"
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -92,3 +95,55 @@ def test_an_override_path_through_a_value_is_refused():
 def test_limits_must_not_be_inverted():
     with pytest.raises(LamicError, match="limits inverted"):
         load_config(TOY, ["robot.lower=[1.0, -1.0]", "robot.upper=[0.0, 1.0]"])
+
+
+# --- the package: its modules' imports and what it re-exports ---------------------------------
+
+# The config package sits at the bottom: besides itself, it may import only these lamic modules.
+BELOW_CONFIG = ("pipeline.config", "pipeline.errors", "pipeline.names", "pipeline.userfile")
+
+
+def lamic_imports(source: str) -> set[str]:
+    """The lamic modules (and names: ``from m import n`` gives m.n) a file imports, anywhere in it."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out |= {node.module} | {f"{node.module}.{alias.name}" for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            out.add(f"relative import, level {node.level}")  # lamic spells its imports out
+    return {m for m in out if m == "pipeline" or m.startswith(("pipeline.", "relative"))}
+
+
+def below_config(module: str) -> bool:
+    return any(module == b or module.startswith(f"{b}.") for b in BELOW_CONFIG)
+
+
+def test_lamic_imports_sees_every_import_of_a_file():
+    source = "import pipeline.store, yaml\ndef f():\n    from pipeline.names import RULE\nfrom pipeline import report\n"
+    assert lamic_imports(source) == {"pipeline.store", "pipeline.names", "pipeline.names.RULE", "pipeline", "pipeline.report"}
+    assert lamic_imports("from . import toy") == {"relative import, level 1"}
+    assert [below_config(m) for m in ("pipeline.config.toy", "pipeline.errors.LamicError", "pipeline.configs", "pipeline.store")] == [
+        True, True, False, False
+    ]
+
+
+def test_the_config_package_imports_only_itself_errors_names_and_userfile():
+    files = sorted((REPO / "pipeline" / "config").glob("*.py"))
+    assert {f.name for f in files} >= {"__init__.py", "limits.py", "yaml_loader.py", "sections.py", "toy.py", "arm.py", "loading.py"}
+    for path in files:
+        imports = lamic_imports(path.read_text()) - {"pipeline"}  # `from pipeline import x` also gives pipeline.x
+        assert sorted(m for m in imports if not below_config(m)) == [], path.name
+
+
+def test_every_name_imported_from_pipeline_config_is_re_exported():
+    wanted = set()
+    for folder in ("pipeline", "cli", "tests", "benchmarks"):
+        for path in (REPO / folder).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom) and node.module == "pipeline.config":
+                    wanted |= {alias.name for alias in node.names}
+    assert {"Config", "load_config", "section_dump", "MODELS", "refuse_size", "ICUB_RIGHT_ARM"} <= wanted
+    assert sorted(n for n in wanted if not hasattr(pipeline.config, n)) == []
+    assert sorted(n for n in pipeline.config.__all__ if not hasattr(pipeline.config, n)) == []

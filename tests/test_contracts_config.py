@@ -1,4 +1,4 @@
-"""Contracts of the config models (pipeline/config/__init__.py), issue 12 class 4.
+"""Contracts of the config models (pipeline/config/: sections.py, toy.py, arm.py), issue 12 class 4.
 
 * every Field(ge/gt/le/lt, min/max length) bound: the value at the bound is accepted or refused as
   declared, and the nearest value on the other side the other way round;
@@ -532,3 +532,11 @@ def test_a_relative_path_resolves_against_the_config_folder(tmp_path):
     assert cfg.demos.path == str((ARM.parent / "d.csv").resolve())
     absolute = tmp_path / "x.csv"
     assert load("arm", f"demos={{kind: file, path: {absolute}}}").demos.path == str(absolute)
+
+
+@pytest.mark.parametrize("kind", ["[1, 2]", "{a: 1}"])
+def test_a_robot_kind_that_is_no_name_is_one_line(tmp_path, kind):
+    # a list or a mapping is unhashable: it must be refused, not crash the lookup of the kind
+    (tmp_path / "robot.yaml").write_text(f"run: {{name: a}}\nrobot: {{kind: {kind}}}\n")
+    with pytest.raises(LamicError, match=r"robot.kind: expected one of 'point', 'urdf' \(got "):
+        load_config(tmp_path / "robot.yaml")
