@@ -33,9 +33,9 @@ from pipeline.core.crkr import Crkr, dense_predict  # noqa: E402
 from pipeline.core.gmm import gmr  # noqa: E402
 from pipeline.core.metrics import procrustes_distance, procrustes_distance_batch  # noqa: E402
 from pipeline.core.mic import double_integrator, lqt_gains, simulate  # noqa: E402
-from pipeline.stages.arm import learn_hyper  # noqa: E402
+from pipeline.stages.arm import learn_hyper, rollout_evaluator  # noqa: E402
 from pipeline.stages.arm.fuse import load_gmm  # noqa: E402
-from pipeline.stages.arm.learn_hyper import Evaluator  # noqa: E402
+from pipeline.stages.arm.rollout_evaluator import Evaluator  # noqa: E402
 
 ROWS: list[tuple[str, str, str, str]] = []
 
@@ -232,7 +232,7 @@ def bench_learn_hyper(config, cdmp: Artifact, workdir: Path, sweep: list[int], r
     def run(trials: int = 800, runs: int = 5, compiled: bool = True) -> float:
         cfg = load_config(config.source, [f"learn_hyper.trials={trials}", f"learn_hyper.runs={runs}"])
         chosen = functools.partial(fajen_rollouts, compiled=compiled)
-        with unittest.mock.patch.object(learn_hyper, "fajen_rollouts", chosen):
+        with unittest.mock.patch.object(rollout_evaluator, "fajen_rollouts", chosen):  # the evaluator builds them
             start = time.perf_counter()
             learn_hyper.run(cfg, {"train-cdmp": cdmp}, np.random.default_rng(0), Path(tempfile.gettempdir()))
             return time.perf_counter() - start

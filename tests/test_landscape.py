@@ -83,3 +83,64 @@ def test_the_saturation_rule_is_one_unit_of_xi_per_step():
 
 def test_regret_is_relative_to_the_optimum():
     np.testing.assert_allclose(land.regret([1.0, 1.1, 2.0], 1.0), [0.0, 0.1, 1.0])
+
+
+def test_evaluate_grid_keeps_the_names_of_a_mapping():
+    a0, a1 = np.array([1.0, 2.0, 3.0]), np.array([10.0, 20.0])
+    out = land.evaluate_grid(lambda pts: {"sum": pts[:, 0] + pts[:, 1], "big": pts[:, 0] > 1.5}, a0, a1, batch=4)
+    assert list(out) == ["sum", "big"] and out["big"].dtype == bool
+    np.testing.assert_array_equal(out["sum"], a0[:, None] + a1[None, :])
+    np.testing.assert_array_equal(out["big"], np.repeat(a0[:, None] > 1.5, 2, axis=1))
+
+
+def bowl_evaluator(obstacle: np.ndarray):
+    """The smooth bowl as an evaluator of (obstacles, log actions), recording its calls; at another
+    obstacle than ``obstacle`` every cost is 100, so a wrong obstacle shows."""
+    calls = []
+
+    def evaluate(obstacles, actions):
+        calls.append(len(actions))
+        (cost,) = smooth_cost(np.exp(actions))
+        here = np.all(obstacles == obstacle, axis=1)
+        return {"cost": np.where(here, cost, 100.0), "min_distance": 0.1 / cost}
+
+    evaluate.calls = calls
+    return evaluate
+
+
+def test_the_survey_is_the_grid_its_optimum_the_refined_cost_and_the_valley():
+    obstacle = np.array([0.3, -0.2, 0.7])
+    gamma, beta = land.log_grid(300.0, 30000.0, 12), land.log_grid(0.5, 10.0, 9)
+    evaluate = bowl_evaluator(obstacle)
+    scape = land.survey(evaluate, obstacle, gamma, beta, batch=50, share=0.10)
+    (expected,) = land.evaluate_grid(smooth_cost, gamma, beta, batch=50)
+    np.testing.assert_array_equal(scape.grid["cost"], expected)
+    np.testing.assert_array_equal(scape.grid["min_distance"], 0.1 / expected)
+    assert evaluate.calls == [50, 50, 8, 1]  # the grid in batches, then the refined optimum
+    best = land.optimum(expected, gamma, beta)
+    assert scape.best.index == best.index and scape.best.cost == best.cost
+    np.testing.assert_array_equal(scape.best.refined, best.refined)
+    assert scape.refined_cost == smooth_cost(best.refined[None])[0][0]
+    assert scape.optimum_cost == min(best.cost, scape.refined_cost) and scape.refined_cost <= best.cost
+    mask, e0, e1 = land.valley(expected, gamma, beta, 0.10)
+    np.testing.assert_array_equal(scape.valley, mask)
+    assert (scape.valley0, scape.valley1) == (e0, e1)
+
+
+def test_a_larger_margin_moves_the_optimum_to_a_wider_pass():
+    # one axis trades the shape against the clearance: the shape is best at gamma = 1, the
+    # clearance grows with gamma; beta does nothing
+    gamma, beta = land.log_grid(1.0, 100.0, 21), land.log_grid(1.0, 2.0, 3)
+    g = np.repeat(gamma[:, None], 3, axis=1)
+    procrustes, distance = 0.01 * np.log(g), 0.04 + 0.01 * np.log(g)
+    saturated = np.zeros_like(g, dtype=bool)
+    saturated[-1] = True  # the widest pass is flung against the limits
+    table = land.margin_optima(procrustes, distance, saturated, gamma, beta, (0.0, 0.01, 0.02), safety=0.05, penalty=20.0)
+    assert list(table) == ["margin", "gamma", "beta", "cost", "procrustes", "min_distance"]
+    np.testing.assert_array_equal(table["margin"], [0.0, 0.01, 0.02])
+    for k, m in enumerate((0.0, 0.01, 0.02)):
+        best = land.optimum(land.cost(procrustes, distance, safety=0.05, margin=m, penalty=20.0, saturated=saturated), gamma, beta)
+        assert (table["gamma"][k], table["beta"][k], table["cost"][k]) == (best.point[0], best.point[1], best.cost)
+        assert (table["procrustes"][k], table["min_distance"][k]) == (procrustes[best.index], distance[best.index])
+    assert np.all(np.diff(table["min_distance"]) > 0) and np.all(table["min_distance"] >= 0.05 + table["margin"] - 1e-12)
+    assert np.all(table["gamma"] < gamma[-1])  # never the saturated row

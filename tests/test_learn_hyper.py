@@ -121,3 +121,22 @@ def test_the_learning_figures_render(crkr):
     initial = int(data["trials/initial"].sum())
     png = figure8(data["trials/cost"][:, initial:], data["curves/greedy_trial"], data["curves/greedy_cost"], attrs["optimum_cost"], 60)
     assert png.startswith(b"\x89PNG")
+
+
+def test_the_median_run_is_stored_once_and_is_the_one_the_metrics_and_the_verdict_name(crkr):
+    data, attrs = crkr
+    cost = data["greedy/cost"]
+    run = attrs["median_run"]
+    assert isinstance(run, (int, np.integer)) and run == int(np.argsort(cost)[cost.shape[0] // 2])
+    distance = float(data["greedy/min_distance"][run])
+    assert json.loads(attrs["metrics"])["greedy_min_distance"] == [distance, "m"]
+    rows = {r.claim: r for r in (from_json(r) for r in json.loads(attrs["verdicts"]))}
+    assert rows["the learned policy's CDMP rollout keeps the safety radius at the paper's obstacle"].value == distance
+
+
+def test_the_greedy_paths_stored_are_the_rollouts_their_scores_were_taken_of(crkr):
+    data, attrs = crkr
+    obstacle = np.asarray(json.loads(attrs["config"])["obstacle"]["position"], dtype=float)
+    x = data["greedy/x"]
+    assert x.shape[0] == data["greedy/q"].shape[0] == data["greedy/qd"].shape[0] == data["greedy/cost"].shape[0]
+    np.testing.assert_array_equal(np.min(np.linalg.norm(x - obstacle, axis=2), axis=1), data["greedy/min_distance"])

@@ -1,6 +1,6 @@
 """The learn-hyper cost and its landscape over (gamma, beta): pure numerics, arrays in, arrays out.
 
-The cost of a rollout (stages.learn_hyper) is
+The cost of a rollout (stages.arm.rollout_evaluator, for learn-hyper) is
 
     cost = Procrustes(x, reference) + penalty * max(0, r + m - d_min) / r          (``cost``)
 
@@ -12,11 +12,14 @@ can be rescored for another margin without rolling anything out again.
 A landscape is the cost on a grid, ``cost[i, j]`` at (axis0[i], axis1[j]); here the axes are
 gamma and beta on log grids. ``optimum`` is its argmin (and a sub-cell quadratic refinement in
 the log coordinates), ``valley`` the cells within a relative ``share`` of the optimum's cost.
+``survey`` does all of it at one obstacle with an evaluator (core.learning: obstacles and actions
+(log gamma, log beta) -> named scores), and ``margin_optima`` moves the optimum with the margin
+by rescoring the stored grid.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,29 +79,30 @@ def log_grid(low: float, high: float, n: int) -> np.ndarray:
     return np.exp(np.linspace(np.log(low), np.log(high), n))
 
 
-def evaluate_grid(
-    function: Callable[[np.ndarray], tuple[np.ndarray, ...]], axis0: np.ndarray, axis1: np.ndarray, *, batch: int
-) -> tuple[np.ndarray, ...]:
+def evaluate_grid(function: Callable[[np.ndarray], tuple | Mapping], axis0: np.ndarray, axis1: np.ndarray, *, batch: int):
     """Evaluate ``function`` on every (axis0[i], axis1[j]), ``batch`` rows at a time.
 
     Parameters
     ----------
     function : callable
-        points (B, 2) -> a tuple of arrays, each shape (B,).
+        points (B, 2) -> a tuple of arrays, or a mapping of names to arrays, each shape (B,).
     axis0, axis1 : ndarray, shape (G0,), (G1,)
     batch : int
         Rows per call, >= 1.
 
     Returns
     -------
-    tuple of ndarray, each shape (G0, G1)
-        out[k][i, j] is the k-th output at (axis0[i], axis1[j]).
+    tuple of ndarray, or dict of str to ndarray, each shape (G0, G1)
+        As ``function`` returns them: out[k][i, j] is output k at (axis0[i], axis1[j]).
     """
     if batch < 1:
         raise ValueError(f"batch must be >= 1, got {batch}")
     a0, a1 = np.meshgrid(np.asarray(axis0, dtype=float), np.asarray(axis1, dtype=float), indexing="ij")
     points = np.stack([a0.ravel(), a1.ravel()], axis=1)
-    parts = [tuple(np.asarray(o) for o in function(points[i : i + batch])) for i in range(0, len(points), batch)]
+    parts = [function(points[i : i + batch]) for i in range(0, len(points), batch)]
+    if isinstance(parts[0], Mapping):
+        return {k: np.concatenate([np.asarray(p[k]) for p in parts]).reshape(a0.shape) for k in parts[0]}
+    parts = [tuple(np.asarray(o) for o in p) for p in parts]
     return tuple(np.concatenate([p[k] for p in parts]).reshape(a0.shape) for k in range(len(parts[0])))
 
 
@@ -175,3 +179,90 @@ def valley(cost_grid: np.ndarray, axis0: np.ndarray, axis1: np.ndarray, share: f
 def regret(costs, best: float) -> np.ndarray:
     """(c - c*) / c*: how much dearer than the optimum, relative; 0 at the optimum."""
     return (np.asarray(costs, dtype=float) - best) / best
+
+
+@dataclass(frozen=True)
+class Landscape:
+    """The landscape at one obstacle: every score on the grid, its optimum and its valley.
+
+    Attributes
+    ----------
+    axis0, axis1 : ndarray, shape (G0,), (G1,)
+        The grid's axes (gamma s, beta 1/rad).
+    grid : dict of str to ndarray, shape (G0, G1)
+        Each of the evaluator's scores, grid[name][i, j] at (axis0[i], axis1[j]).
+    best : Optimum
+        The optimum of grid["cost"].
+    refined_cost : float
+        The cost evaluated at best.refined.
+    optimum_cost : float
+        c*, the lower of best.cost and refined_cost: what a regret is relative to.
+    valley : ndarray of bool, shape (G0, G1)
+        The cells within ``share`` of best.cost (``valley``).
+    valley0, valley1 : (float, float)
+        The valley's (min, max) on axis0 and on axis1.
+    """
+
+    axis0: np.ndarray
+    axis1: np.ndarray
+    grid: dict
+    best: Optimum
+    refined_cost: float
+    optimum_cost: float
+    valley: np.ndarray
+    valley0: tuple[float, float]
+    valley1: tuple[float, float]
+
+
+def survey(evaluate: Callable, obstacle, axis0: np.ndarray, axis1: np.ndarray, *, batch: int, share: float) -> Landscape:
+    """The landscape at one obstacle: the evaluator on the grid, its optimum, the cost at the
+    refined optimum and the valley.
+
+    Parameters
+    ----------
+    evaluate : callable
+        obstacles (B, 3) m, actions (B, 2) = (log axis0, log axis1) -> {name: (B,)} with a ``cost``
+        (core.learning's evaluator).
+    obstacle : array_like, shape (3,)
+        m.
+    axis0, axis1 : ndarray, shape (G0,), (G1,)
+        Positive axes, e.g. ``log_grid``.
+    batch : int
+        Grid points per evaluator call.
+    share : float
+        The valley's relative width.
+    """
+    obstacle = np.asarray(obstacle, dtype=float)
+    grid = evaluate_grid(lambda points: evaluate(np.tile(obstacle, (len(points), 1)), np.log(points)), axis0, axis1, batch=batch)
+    best = optimum(grid["cost"], axis0, axis1)
+    refined_cost = float(evaluate(obstacle[None], np.log(best.refined)[None])["cost"][0])
+    mask, extent0, extent1 = valley(grid["cost"], axis0, axis1, share)
+    return Landscape(axis0, axis1, grid, best, refined_cost, min(best.cost, refined_cost), mask, extent0, extent1)
+
+
+def margin_optima(procrustes, min_distance, saturated, axis0, axis1, margins, *, safety: float, penalty: float) -> dict:
+    """The grid optimum when a stored landscape is rescored with each margin (``cost``), no new rollout.
+
+    Parameters
+    ----------
+    procrustes, min_distance, saturated : ndarray, shape (G0, G1)
+        The landscape's stored scores (dimensionless, m, bool).
+    axis0, axis1 : ndarray, shape (G0,), (G1,)
+    margins : sequence of float, length M
+        m.
+    safety, penalty : float
+        As in ``cost``.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (M,)
+        margin (m), gamma and beta (the optimum's axis0 and axis1), its cost, procrustes and
+        min_distance (m).
+    """
+    rows = []
+    for m in margins:
+        best = optimum(cost(procrustes, min_distance, safety=safety, margin=m, penalty=penalty, saturated=saturated), axis0, axis1)
+        i, j = best.index
+        rows.append((m, best.point[0], best.point[1], best.cost, procrustes[i, j], min_distance[i, j]))
+    table = np.array(rows)
+    return {name: table[:, k] for k, name in enumerate(("margin", "gamma", "beta", "cost", "procrustes", "min_distance"))}

@@ -109,10 +109,10 @@ def reference_trajectory(config: Config, cdmp: Artifact, crkr: Artifact, n: int)
         q = cdmp.array(f"rollouts/{field}/q", (steps, n))
         qd = cdmp.array(f"rollouts/{field}/qd", (steps, n))
         return t, np.concatenate([q, qd], axis=1), f"train-cdmp's {field} rollout"
-    cost = crkr.array("greedy/cost", (None,))
-    run = int(np.argsort(cost)[len(cost) // 2])
-    q = crkr.array("greedy/q", (cost.shape[0], steps, n))[run]
-    qd = crkr.array("greedy/qd", (cost.shape[0], steps, n))[run]
+    runs = crkr.array("greedy/cost", (None,)).shape[0]
+    run = int(crkr.attrs["median_run"])  # learn-hyper's, stored once
+    q = crkr.array("greedy/q", (runs, steps, n))[run]
+    qd = crkr.array("greedy/qd", (runs, steps, n))[run]
     return t, np.concatenate([q, qd], axis=1), f"the learned field's rollout (learn-hyper run {run}, the median)"
 
 

@@ -64,9 +64,9 @@ def _gmm(fit: Artifact, space: str) -> tuple[np.ndarray, np.ndarray]:
 
 def median_run(crkr: Artifact) -> int:
     """The learn-hyper run of median greedy cost: the one control tracks (with control.track
-    learned, stages.control.reference_trajectory), Figure 7 draws and the learning table names."""
-    cost = crkr.array("greedy/cost", (None,))
-    return int(np.argsort(cost)[cost.shape[0] // 2])
+    learned, stages.control.reference_trajectory), Figure 7 draws and the learning table names.
+    learn-hyper stores it (core.learning.median_run) as crkr.h5's ``median_run``."""
+    return int(crkr.attrs["median_run"])
 
 
 def _cartesian_paths(cdmp: Artifact, crkr: Artifact, tracking: str, executed: np.ndarray) -> dict[str, tuple]:

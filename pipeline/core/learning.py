@@ -1,0 +1,242 @@
+"""The CrKR learning loop of learn-hyper: pure numerics over an evaluator, arrays in, arrays out.
+
+An *evaluator* is the rollout seen as a function: obstacle positions s (B, d) and actions
+a = (log gamma, log beta) (B, 2) -> a mapping of named scores, each shape (B,), one of them
+``cost`` (positive, finite: the CrKR cost). What else it returns (clearances, flags) is carried
+along and stored per sample; the loop reads only the cost.
+
+Per run (``runs`` independent runs, each with its own random stream spawned from the given
+Generator, and one more stream for the held-out obstacles):
+
+1. ``initial`` samples: obstacle s uniform in centre +- region, action a uniform in the box
+   [low, high] (log-uniform in gamma and beta); each is evaluated and its cost stored.
+2. ``trials`` trials: draw s, sample a ~ N(mean(s), (exploration sigma(s))^2 I) from the CrKR
+   policy (24)-(25) (core.crkr), evaluate, store (s, a, cost).
+
+The runs advance together, one evaluator call per trial with a row per run, so that a batched
+rollout shares their work. The paper ends learning early once the distance threshold is crossed;
+here every run has its full number of trials, so that the learning curves are comparable. Every
+``probe_every`` trials and at the end, each run's greedy policy (the mean action) is evaluated at
+the centre; at the end it is also predicted at ``heldout`` obstacles drawn from the region and
+evaluated there.
+
+The draws of one run come from its own stream in a fixed order (the initial states, the initial
+actions, then per trial the state and the exploration noise), so a run's samples depend only on
+the seed, its index and the evaluator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.core.crkr import Crkr
+
+Evaluate = Callable[[np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
+Track = Callable[[Iterable[int], int], Iterable[int]]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """What the learning loop is asked to do.
+
+    Attributes
+    ----------
+    runs, initial, trials, heldout, probe_every : int
+        Independent runs R; initial samples and trials per run (N = initial + trials samples);
+        held-out obstacles H; trials between two evaluations of the greedy policy. Each >= 1.
+    exploration : float
+        Scale of the exploration noise, in units of the policy's standard deviation sqrt(var).
+    bandwidth, ridge : float
+        The CrKR kernel's length scale (the state's unit, m) and its lambda (core.crkr.Crkr).
+    centre, region : ndarray, shape (d,)
+        The obstacles are drawn uniformly in centre +- region, m.
+    low, high : ndarray, shape (2,)
+        The box of the initial actions, (log gamma, log beta); its midpoint is the CrKR prior mean.
+    """
+
+    runs: int
+    initial: int
+    trials: int
+    heldout: int
+    probe_every: int
+    exploration: float
+    bandwidth: float
+    ridge: float
+    centre: np.ndarray
+    region: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+    def __post_init__(self):
+        for name in ("centre", "region", "low", "high"):
+            object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
+        for name in ("runs", "initial", "trials", "heldout", "probe_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+    @property
+    def prior_mean(self) -> np.ndarray:
+        """The CrKR prior mean a0, shape (2,): the middle of the initial box."""
+        return 0.5 * (self.low + self.high)
+
+
+@dataclass(frozen=True)
+class Learning:
+    """What the learning loop did: arrays, R runs, N = initial + trials samples, P probes, H held-out.
+
+    Attributes
+    ----------
+    state : ndarray, shape (R, N, d)
+        Each sample's obstacle, m.
+    action : ndarray, shape (R, N, 2)
+        Each sample's (log gamma, log beta).
+    scores : dict of str to ndarray, shape (R, N)
+        Each of the evaluator's scores per sample, as float (a flag as 1/0).
+    initial : int
+        The first ``initial`` samples of a run are the initial ones, the rest its trials.
+    probe_trial : ndarray of int, shape (P,)
+        The trials after which the greedy policy was evaluated at the centre: 0, probe_every, ...
+        and last ``trials`` (after the last one).
+    probe_cost : ndarray, shape (R, P)
+        The greedy policy's cost at the centre there.
+    greedy_action : ndarray, shape (R, 2)
+        Each run's final greedy action at the centre.
+    greedy : dict of str to ndarray, shape (R,)
+        The evaluator's scores of ``greedy_action`` at the centre, as it returned them.
+    heldout_state : ndarray, shape (H, d)
+        The held-out obstacles, m.
+    heldout_action : ndarray, shape (R, H, 2)
+        Each run's final greedy action at each of them.
+    heldout : dict of str to ndarray, shape (R, H)
+        The evaluator's scores there.
+    """
+
+    state: np.ndarray
+    action: np.ndarray
+    scores: dict
+    initial: int
+    probe_trial: np.ndarray
+    probe_cost: np.ndarray
+    greedy_action: np.ndarray
+    greedy: dict
+    heldout_state: np.ndarray
+    heldout_action: np.ndarray
+    heldout: dict
+
+
+def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, track: Track | None = None) -> Learning:
+    """Run the CrKR learning loop (see the module's docstring).
+
+    Parameters
+    ----------
+    evaluate : callable
+        obstacles (B, d) m, actions (B, 2) -> {name: (B,)} with a positive finite ``cost``. Called
+        with R x initial rows, then R rows per trial and per probe, then R x H rows.
+    settings : Settings
+    rng : numpy.random.Generator
+        Spawns R + 1 streams: one per run, one for the held-out obstacles.
+    track : callable, optional
+        (trial indices, count) -> the same indices; wraps the trial loop, e.g. in a progress bar.
+
+    Returns
+    -------
+    Learning
+    """
+    s = settings
+    runs, n_init, n_trials = s.runs, s.initial, s.trials
+    total = n_init + n_trials
+    centre, region, dim = s.centre, s.region, s.centre.shape[0]
+    streams = rng.spawn(runs + 1)
+    policies = [
+        Crkr(dim, 2, bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=s.prior_mean, capacity=total) for _ in range(runs)
+    ]
+    states = np.empty((runs, total, dim))
+    actions = np.empty((runs, total, 2))
+    trial: dict[str, np.ndarray] = {}
+
+    def store(index, scores: Mapping[str, np.ndarray], shape) -> None:
+        for name, values in scores.items():
+            if name not in trial:
+                trial[name] = np.empty((runs, total))
+            trial[name][:, index] = np.asarray(values).reshape(shape)
+
+    def draw_states(count: int) -> np.ndarray:
+        return np.stack([centre + g.uniform(-region, region, size=(count, dim)) for g in streams[:runs]])
+
+    # 1. initial samples, all runs in one call
+    states[:, :n_init] = draw_states(n_init)
+    actions[:, :n_init] = np.stack([g.uniform(s.low, s.high, size=(n_init, 2)) for g in streams[:runs]])
+    store(slice(0, n_init), evaluate(states[:, :n_init].reshape(-1, dim), actions[:, :n_init].reshape(-1, 2)), (runs, n_init))
+    if "cost" not in trial:
+        raise ValueError(f"the evaluator returned {sorted(trial)}; it must return a 'cost'")
+    for r, policy in enumerate(policies):
+        for i in range(n_init):
+            policy.add(states[r, i], actions[r, i], trial["cost"][r, i])
+
+    def greedy_at_centre():
+        actions_now = np.stack([p.predict(centre[None])[0][0] for p in policies])
+        return actions_now, evaluate(np.tile(centre, (runs, 1)), actions_now)
+
+    probes, probe_costs = [], []
+    indices = range(n_init, total)
+    # 2. trials: each run asks its own policy, all runs are evaluated together
+    for i in track(indices, n_trials) if track is not None else indices:
+        if (i - n_init) % s.probe_every == 0:
+            probes.append(i - n_init)
+            probe_costs.append(greedy_at_centre()[1]["cost"])
+        states[:, i] = draw_states(1)[:, 0]
+        for r, policy in enumerate(policies):
+            mean, variance = policy.predict(states[r, i][None])
+            noise = streams[r].standard_normal(2)
+            actions[r, i] = mean[0] + s.exploration * np.sqrt(variance[0]) * noise
+        store(i, evaluate(states[:, i], actions[:, i]), (runs,))
+        for r, policy in enumerate(policies):
+            policy.add(states[r, i], actions[r, i], trial["cost"][r, i])
+
+    # 3. the greedy policies at the centre, and at held-out obstacles from their own stream
+    greedy, greedy_scores = greedy_at_centre()
+    probes.append(n_trials)
+    probe_costs.append(greedy_scores["cost"])
+    heldout = centre + streams[runs].uniform(-region, region, size=(s.heldout, dim))
+    heldout_actions = np.stack([p.predict(heldout)[0] for p in policies])  # (R, H, 2)
+    held = evaluate(np.tile(heldout, (runs, 1)), heldout_actions.reshape(-1, 2))
+    return Learning(
+        state=states,
+        action=actions,
+        scores=trial,
+        initial=n_init,
+        probe_trial=np.asarray(probes),
+        probe_cost=np.stack(probe_costs, axis=1),
+        greedy_action=greedy,
+        greedy=dict(greedy_scores),
+        heldout_state=heldout,
+        heldout_action=heldout_actions,
+        heldout={name: np.asarray(values).reshape(runs, -1) for name, values in held.items()},
+    )
+
+
+def median_run(costs) -> int:
+    """The run of median cost, argsort(costs)[R // 2] (the upper middle one for an even R): the
+    run whose greedy policy control tracks and the report names."""
+    costs = np.asarray(costs, dtype=float)
+    return int(np.argsort(costs)[costs.shape[0] // 2])
+
+
+def closest_approach(path: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+    """The smallest distance of a path (K, d) to each of the obstacles (H, d), shape (H,), in
+    their unit: which held-out obstacles a motion without a field comes near."""
+    return np.min(np.linalg.norm(path[None] - obstacles[:, None], axis=2), axis=1)
+
+
+def at_fixed(evaluate: Evaluate, obstacles: np.ndarray, action: np.ndarray) -> Mapping[str, np.ndarray]:
+    """The evaluator's scores of one fixed action (2,) at every obstacle (H, d): a fixed-parameter
+    policy to compare a learned one with."""
+    return evaluate(obstacles, np.tile(action, (len(obstacles), 1)))
+
+
+def share(mask) -> float:
+    """The share of True in ``mask``, NaN for an empty one (a share of nothing is undecided)."""
+    return float(np.mean(mask)) if np.size(mask) else float("nan")
