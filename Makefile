@@ -39,6 +39,30 @@ install: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# The numerical tests again under a second OpenBLAS kernel (issue 21): a test that holds only on one
+# kernel's rounding or floating-point flags fails here. The second kernel is Haswell where the default
+# (threadpoolctl's report, OPENBLAS_CORETYPE included) is another, else SkylakeX; a kernel this CPU
+# cannot run (SkylakeX needs AVX-512; OpenBLAS does not check, and the probe dies of SIGILL) gives way to
+# Sandybridge, then Nehalem. A few minutes.
+.PHONY: test-kernel
+KERNEL_TESTS := $(wildcard tests/test_edges_*.py) tests/test_rollout_kernel.py $(wildcard tests/test_contracts_*.py) \
+	$(patsubst %,tests/test_%.py,gmm fusion dmp fields crkr crkr_packed mic metrics landscape equivalence)
+# prints numpy's OpenBLAS kernel after a solve and a product have run on it (nothing if it died)
+BLAS_KERNEL = $(BIN)/python -c 'import numpy, threadpoolctl; a = numpy.random.default_rng(0).random((300, 300)); \
+	numpy.linalg.solve(a @ a.T + numpy.eye(300), a); \
+	print(next((i["architecture"] for i in threadpoolctl.threadpool_info() if i["internal_api"] == "openblas"), ""))'
+test-kernel: $(STAMP)
+	@default=$$($(BLAS_KERNEL)); \
+	if [ -z "$$default" ]; then echo "test-kernel: numpy's BLAS is not OpenBLAS, no second kernel to test under" >&2; exit 1; fi; \
+	chosen=; for kernel in Haswell SkylakeX Sandybridge Nehalem; do \
+		[ "$$kernel" = "$$default" ] && continue; \
+		if [ "$$( (OPENBLAS_CORETYPE=$$kernel $(BLAS_KERNEL); true) 2>/dev/null)" = "$$kernel" ]; then chosen=$$kernel; break; fi; \
+		echo "test-kernel: OpenBLAS's $$kernel kernel does not run on this CPU"; \
+	done; \
+	if [ -z "$$chosen" ]; then echo "test-kernel: no second OpenBLAS kernel runs on this CPU" >&2; exit 1; fi; \
+	echo "test-kernel: OpenBLAS's kernel here is $$default; the numerical tests under OPENBLAS_CORETYPE=$$chosen"; \
+	OPENBLAS_CORETYPE=$$chosen $(BIN)/python -m pytest -q $(KERNEL_TESTS)
+
 # $(call stage_rules,run): one rule per stage, each depending on the previous stage's artifact
 define stage_rules
 $(eval _prev :=)

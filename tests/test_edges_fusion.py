@@ -97,6 +97,28 @@ def test_cdmp_damped_pinv_apply_equals_the_svd_closed_form(mu):
     assert abs(cdmp.damped_pinv_apply(jac[0:1], u[:, 2][None], mu)[0] @ v[:, 2]) <= 1e-12 / mu
 
 
+@pytest.mark.parametrize("bad", [np.inf, -np.inf, np.nan])
+def test_cdmp_damped_pinv_apply_gives_a_non_finite_row_nan_without_reaching_blas(bad):
+    # a diverged field in one row: that row is NaN (a non-finite coupling term for core.dmp to
+    # report), the others are what they are without it, and no floating-point flag is raised
+    # (BLAS flags inf and NaN or not depending on its kernel)
+    jac = np.stack([jacobian_with([1.5, 0.4, s], 4, seed=20 + k)[0] for k, s in enumerate((0.3, 0.01, 0.2))])
+    vec = np.random.default_rng(1).standard_normal((3, 3))
+    clean = cdmp.damped_pinv_apply(jac, vec, 0.05)
+    assert np.isfinite(clean).all()
+    vec[1, 2] = bad
+    with np.errstate(invalid="raise", over="raise", divide="raise"):
+        got = cdmp.damped_pinv_apply(jac, vec, 0.05)
+        assert np.isnan(got[1]).all()
+        np.testing.assert_array_equal(got[[0, 2]], clean[[0, 2]])
+        # the same for a non-finite Jacobian
+        broken = jac.copy()
+        broken[2, 0, 1] = bad
+        got = cdmp.damped_pinv_apply(broken, np.random.default_rng(1).standard_normal((3, 3)), 0.05)
+        assert np.isnan(got[2]).all()
+        np.testing.assert_array_equal(got[:2], clean[:2])
+
+
 # --- null-space IK with a moving secondary task ---------------------------------------------------
 
 def linear_kinematics(a):
@@ -182,10 +204,18 @@ def test_the_ik_start_is_the_secondary_posture_brought_onto_the_task_within_the_
     q, _, pinvs, nulls = nullspace_ik(arm, x, np.zeros_like(x), q2, np.zeros_like(q2), damping=0.02, singular_value=1e-3, feedback=1.0)
     np.testing.assert_allclose(arm(q[0])[0], x0, atol=1e-9)
     assert np.linalg.norm(nulls[0] @ (q2[0] - q[0])) < 1e-4
-    # the null direction's component really is free: a secondary posture shifted along it moves q
-    shifted = q2 + 0.3 * nulls[0][:, 0] / np.linalg.norm(nulls[0][:, 0])
+    # the null direction's component really is free: a secondary posture shifted along it moves q.
+    # N is a rank-1 projector here (4 joints, 3D task), so its direction is the eigenvector of
+    # eigenvalue 1; a column of N is not (column 0 is rounding noise: the yaw joint moves x).
+    eigval, eigvec = np.linalg.eigh(0.5 * (nulls[0] + nulls[0].T))
+    np.testing.assert_allclose(eigval, [0.0, 0.0, 0.0, 1.0], atol=1e-12)
+    direction = eigvec[:, -1]
+    np.testing.assert_allclose(arm(q[0])[1] @ direction, np.zeros(3), atol=1e-12)
+    shifted = q2 + 0.3 * direction
     q_shift, *_ = nullspace_ik(arm, x, np.zeros_like(x), shifted, np.zeros_like(q2), damping=0.02, singular_value=1e-3, feedback=1.0)
-    assert np.linalg.norm(q_shift[0] - q[0]) > 0.1
+    np.testing.assert_allclose(arm(q_shift[0])[0], x0, atol=1e-9)
+    # the start moves along the null direction by about the shift (to first order in it)
+    assert abs(direction @ (q_shift[0] - q[0])) > 0.2
 
 
 def test_closed_loop_ik_follows_the_moving_secondary_task_in_the_null_space():

@@ -202,3 +202,20 @@ def test_a_diverging_rollout_is_an_error_at_the_same_step_on_both_paths(icub):
     with pytest.raises(dmp.DivergenceError) as compiled_error:
         rows.compiled()
     assert (compiled_error.value.step, compiled_error.value.reason) == (numpy_error.value.step, numpy_error.value.reason)
+
+
+def test_a_field_diverging_after_idle_steps_is_an_error_at_the_same_later_step_on_both_paths(icub):
+    # row 1's obstacle lies behind the start's motion, so the cut-off keeps its infinite field
+    # idle until the path turns towards it: both paths must find it at that step, not before
+    rows = Rows(icub, cutoff=True, count=3, n_steps=20)
+    _, x, xd = rows.run(rows.numpy)
+    heading = xd[1, 1] / np.linalg.norm(xd[1, 1])
+    rows.obstacles[1] = x[1, 0] - 0.2 * heading
+    rows.log_gamma[1] = np.inf
+    with pytest.raises(dmp.DivergenceError) as numpy_error:
+        rows.run(rows.numpy)
+    with pytest.raises(dmp.DivergenceError) as compiled_error:
+        rows.compiled()
+    assert numpy_error.value.step > 0
+    assert numpy_error.value.reason == "the coupling term is not finite"
+    assert (compiled_error.value.step, compiled_error.value.reason) == (numpy_error.value.step, numpy_error.value.reason)

@@ -86,7 +86,9 @@ def test_a_sweep_on_a_real_cluster_gives_the_local_clusters_results(root, tmp_pa
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
     try:
-        started.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], **quiet))
+        # --no-dashboard leaves the scheduler's HTTP server on :8787 (all interfaces): a free loopback port instead
+        started.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
+                                         "--dashboard-address", "127.0.0.1:0"], **quiet))
         address = f"tcp://127.0.0.1:{port}"
         for _ in range(2):
             started.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard"], **quiet))
@@ -141,13 +143,57 @@ def test_a_sweep_killed_half_way_computes_only_the_missing_variants_when_rerun(r
     assert metrics(root, "k6") == metrics(whole, "k6") and len(metrics(whole, "k6")) == 6
 
 
-def test_a_failing_variant_is_reported_the_others_complete_and_the_sweep_exits_1(root):
+DASHBOARD_PORT = 8787  # Dask's default for the scheduler's HTTP server (Scheduler's default_port)
+
+
+@pytest.fixture
+def dashboard_port_busy():
+    """Port 8787 held on 127.0.0.1 for the test, as another Dask cluster on the machine would hold it
+    (if something holds it already, it is busy as it is)."""
+    with socket.socket() as held:
+        try:
+            held.bind(("127.0.0.1", DASHBOARD_PORT))
+            held.listen(1)
+        except OSError:
+            pass
+        yield
+
+
+def test_the_local_cluster_starts_no_dashboard_and_warns_of_nothing_when_8787_is_busy(dashboard_port_busy):
+    import http.client
+    import warnings
+
+    from pipeline.experiments import sweep
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cluster = sweep.local_cluster(1)
+    try:
+        assert [str(w.message) for w in caught] == []
+        # the scheduler's HTTP server cannot be switched off; it sits on a free loopback port, serving nothing
+        server = cluster.scheduler.services["dashboard"]
+        assert server.address == "127.0.0.1" and server.port not in (0, DASHBOARD_PORT)
+        for page in ("/status", "/info/main/workers.html", "/health", "/metrics"):
+            connection = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)  # no proxy
+            try:
+                connection.request("GET", page)
+                assert connection.getresponse().status == 404, page
+            finally:
+                connection.close()
+    finally:
+        cluster.close()
+
+
+def test_a_failing_variant_is_reported_the_others_complete_and_the_sweep_exits_1(root, dashboard_port_busy):
+    # with 8787 busy (another sweep's cluster), as on the machine where Dask's warning about it
+    # was stderr's last line: lamic's summary must be, and nothing of a dashboard may reach stderr
     args = ["sweep", "--config", "configs/toy.yaml", "--grid", "demos.duration=0.2,-1.0,0.3", "--until", "evaluate",
             "--name", "bad", "--workers", "2"]
     result = lamic_process(root, *args)
     assert result.returncode == 1
     assert "lamic: variant bad/duration_m1-s0 failed: " in result.stderr and "demos.duration" in result.stderr
     assert result.stderr.strip().splitlines()[-1] == "lamic: 1 of 3 variants failed"
+    assert str(DASHBOARD_PORT) not in result.stderr and "Warning" not in result.stderr, result.stderr
     assert sorted(metrics(root, "bad")) == ["duration_0p2-s0", "duration_0p3-s0"]
     table = pd.read_csv(root / "reports" / "bad" / "summary.csv")
     failed = table[table["variant"] == "duration_m1-s0"]

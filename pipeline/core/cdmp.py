@@ -25,7 +25,19 @@ Field = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def damped_pinv_apply(jac: np.ndarray, vector: np.ndarray, damping: float) -> np.ndarray:
-    """J^T (J J^T + damping^2 I)^-1 v for a batch: jac (B, m, n), v (B, m) -> (B, n)."""
+    """J^T (J J^T + damping^2 I)^-1 v for a batch: jac (B, m, n), v (B, m) -> (B, n).
+
+    A row whose J or v is not finite (a diverged field) comes out NaN without reaching LAPACK or
+    BLAS: whether those raise a floating-point flag on inf and NaN depends on the BLAS kernel, so
+    the divergence would surface as a RuntimeWarning on some machines and as core.dmp's
+    DivergenceError ("the coupling term is not finite") on others. The kernel of
+    core.rollout_kernel checks the field at the same point.
+    """
+    finite = np.isfinite(vector).all(axis=-1) & np.isfinite(jac).all(axis=(-2, -1))
+    if not finite.all():
+        out = np.full(vector.shape[:-1] + jac.shape[-1:], np.nan)
+        out[finite] = damped_pinv_apply(jac[finite], vector[finite], damping)
+        return out
     jt = jac.transpose(0, 2, 1)
     gram = jac @ jt + damping**2 * np.eye(jac.shape[1])
     return (jt @ np.linalg.solve(gram, vector[..., None]))[..., 0]

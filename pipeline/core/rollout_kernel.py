@@ -204,6 +204,14 @@ def _rollouts(
             if k == n_steps:
                 break
             _fajen(pos, vel, obstacles[b], gamma[b], beta[b], cutoff, p_x)
+            # a non-finite field is a non-finite coupling term before the pseudo-inverse, as in
+            # core.cdmp.damped_pinv_apply (which keeps it from BLAS), so both paths agree on it
+            if not (math.isfinite(p_x[0]) and math.isfinite(p_x[1]) and math.isfinite(p_x[2])):
+                for j in range(n):
+                    coupling[b, k, j] = math.nan
+                failure[b, 0] = COUPLING_NOT_FINITE
+                failure[b, 1] = k
+                break
             _damped_pinv(jac, p_x, pinv_damping, p_q)
             for j in range(n):
                 coupling[b, k, j] = p_q[j]

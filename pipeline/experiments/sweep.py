@@ -312,7 +312,7 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
     terminal (pipeline.progress). ``scheduler`` is the address of an existing cluster; without
     it, a LocalCluster of ``workers`` (default: one per core) single-threaded worker processes is
     started and stopped."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
     from pipeline import progress
 
@@ -321,8 +321,7 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
     _refuse_run_folder(root, sweep.name)
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = local_cluster(workers or os.cpu_count() or 1)
     client = Client(cluster if cluster is not None else scheduler, timeout="30s")
     results = []
     try:
@@ -346,6 +345,23 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
         if cluster is not None:
             cluster.close()
     return results
+
+
+def local_cluster(workers: int):
+    """A LocalCluster of ``workers`` single-threaded worker processes, with no dashboard.
+
+    LocalCluster's dashboard_address=None keeps only the Bokeh dashboard off: the scheduler starts
+    its HTTP server all the same (info pages, Prometheus, proxy), on Scheduler's default port 8787,
+    and where another cluster holds 8787 it warns on the user's stderr and takes another. Here that
+    server gets no routes and an OS-chosen loopback port, so it serves nothing and clashes with
+    nothing. The routes are read from dask's config while the scheduler starts, hence the ``with``.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.scheduler.http.routes": []}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
 
 
 def _refuse_run_folder(root: Path, name: str) -> None:
