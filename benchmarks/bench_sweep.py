@@ -67,11 +67,11 @@ def timed_sweep(plan: sweep.Sweep, workers: int, warm_until: str | None) -> tupl
 
 
 def cluster_start_stop(workers: int) -> float:
-    """Seconds to start and stop a LocalCluster and its client, with no work."""
-    from dask.distributed import Client, LocalCluster
+    """Seconds to start and stop a LocalCluster (as a sweep makes it) and its client, with no work."""
+    from dask.distributed import Client
 
     start = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with sweep.local_cluster(workers) as cluster:
         with Client(cluster):
             pass
     return time.perf_counter() - start
