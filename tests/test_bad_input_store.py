@@ -25,9 +25,9 @@ import h5py
 import numpy as np
 import pytest
 
-from pipeline import store
 from pipeline.experiments import runner
-from pipeline.store import TMP_MARK, Artifact
+from pipeline.store import TMP_MARK, Artifact, integrity
+from pipeline.store.userblock import USERBLOCK
 from pipeline.config import load_config
 from tests.conftest import lamic, run_shipped, tree_hashes
 
@@ -546,23 +546,30 @@ def test_an_artifact_that_crashes_or_hangs_hdf5_is_damaged_not_a_crash_or_a_hang
     path = work / "runs" / "toy" / "cdmp.h5"
     with h5py.File(path, "r+") as f:  # edited: its bytes are no longer those lamic wrote
         f.attrs["note"] = "edited"
-    real = store._sandbox_read
+    real = integrity._sandbox_read
     ours = lambda p: Path(p).resolve() == path  # noqa: E731
-    monkeypatch.setattr(store, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSEGV) if ours(p) else real(p))
+    monkeypatch.setattr(integrity, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSEGV) if ours(p) else real(p))
     line = refused(["evaluate", "-c", TOY], "cdmp.h5: damaged (HDF5 crashed reading it (SIGSEGV))")
     assert "(HDF5 crashed reading it (SIGSEGV)); rerun stage train-cdmp)" in line
-    monkeypatch.setattr(store, "SANDBOX_SECONDS", 0.5)
-    monkeypatch.setattr(store, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSTOP) if ours(p) else real(p))
+    monkeypatch.setattr(integrity, "SANDBOX_SECONDS", 0.5)
+    monkeypatch.setattr(integrity, "_sandbox_read", lambda p: os.kill(os.getpid(), signal.SIGSTOP) if ours(p) else real(p))
     refused(["evaluate", "-c", TOY], "cdmp.h5: damaged (HDF5 did not finish reading it in 0.5 s)")
-    monkeypatch.setattr(store, "_sandbox_read", real)
+    monkeypatch.setattr(integrity, "_sandbox_read", real)
     assert status("-c", TOY)["train-cdmp"] == "stale cdmp.h5 was modified after it was written"
 
 
-def test_an_artifact_as_lamic_wrote_it_is_parsed_without_a_sandbox(toy_run, monkeypatch):
-    monkeypatch.setattr(store, "_sandboxed", lambda p: pytest.fail(f"{p} was sandboxed"))
+def test_an_artifact_as_lamic_wrote_it_is_parsed_without_a_sandbox(toy_run, tmp_path, monkeypatch):
+    monkeypatch.setattr(integrity, "_sandboxed", lambda p: pytest.fail(f"{p} was sandboxed"))
     for output, stage in (("demos.h5", "demos"), ("cdmp.h5", "train-cdmp"), ("report.h5", "report")):
         art = Artifact(toy_run / "runs" / "toy" / output, stage)
         assert art.content_hash() == art.attrs["content_sha256"]
+    # and the patch is the one the readers call: an edited copy is sandboxed
+    edited = tmp_path / "demos.h5"
+    shutil.copy(toy_run / "runs" / "toy" / "demos.h5", edited)
+    with h5py.File(edited, "r+") as f:
+        f.attrs["note"] = "edited"
+    with pytest.raises(pytest.fail.Exception, match="demos.h5 was sandboxed"):
+        Artifact(edited, "demos")
 
 
 def test_single_byte_flips_across_an_artifact_s_metadata_are_a_status_line_never_a_crash(toy_run, tmp_path, monkeypatch):
@@ -576,7 +583,7 @@ def test_single_byte_flips_across_an_artifact_s_metadata_are_a_status_line_never
         raw = []
         f.visititems(lambda n, o: raw.append((f.userblock_size + o.id.get_offset(), o.id.get_storage_size()))
                      if isinstance(o, h5py.Dataset) and o.id.get_offset() is not None else None)
-    metadata = [i for i in range(store.USERBLOCK, len(original)) if not any(a <= i < a + n for a, n in raw)]
+    metadata = [i for i in range(USERBLOCK, len(original)) if not any(a <= i < a + n for a, n in raw)]
     for at in metadata[:: max(1, len(metadata) // 24)]:
         flipped = bytearray(original)
         flipped[at] ^= 0xFF

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from pipeline import __version__, store
+from pipeline.store import publish as publishing
 from pipeline.store import HOLD_ENV, SCHEMA, TMP_MARK, Artifact, Data, artifact_configs, write_artifact, write_file_atomic
 from pipeline.errors import LamicError, StageOrderError
 from tests.conftest import wait_for
@@ -67,7 +68,7 @@ def test_the_temp_file_at_the_hold_point_is_refused_even_once_flushed(tmp_path, 
         seen["error"] = str(err.value)
         seen["published"] = path.exists()
 
-    monkeypatch.setattr(store.time, "sleep", at_hold)
+    monkeypatch.setattr(publishing.time, "sleep", at_hold)
     digest = publish(path)
     assert marker.exists()  # the hook ran
     assert seen["tmp"] == tmp_path / f"demos.h5{TMP_MARK}{os.getpid()}"  # beside the artifact
@@ -114,7 +115,7 @@ def test_an_interrupted_write_keeps_the_previous_artifact_and_leaves_no_temp_fil
         raise KeyboardInterrupt
 
     monkeypatch.setenv(HOLD_ENV, str(tmp_path / "held"))
-    monkeypatch.setattr(store.time, "sleep", interrupt)
+    monkeypatch.setattr(publishing.time, "sleep", interrupt)
     with pytest.raises(KeyboardInterrupt):
         publish(path, data=datasets(t=Data(np.zeros(4), "s")))
     assert path.read_bytes() == before and Artifact(path, "demos").content_hash() == old
@@ -123,7 +124,7 @@ def test_an_interrupted_write_keeps_the_previous_artifact_and_leaves_no_temp_fil
 
 def test_without_the_hook_variable_a_writer_never_pauses(tmp_path, monkeypatch):
     monkeypatch.delenv(HOLD_ENV, raising=False)
-    monkeypatch.setattr(store.time, "sleep", lambda s: pytest.fail("the writer paused"))
+    monkeypatch.setattr(publishing.time, "sleep", lambda s: pytest.fail("the writer paused"))
     publish(tmp_path / "demos.h5")
 
 
@@ -381,7 +382,7 @@ def test_an_interrupted_file_write_keeps_the_old_file_and_no_temp(tmp_path, monk
     def boom(fd):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(store.os, "fsync", boom)
+    monkeypatch.setattr(publishing.os, "fsync", boom)
     with pytest.raises(KeyboardInterrupt):
         write_file_atomic(target, b"new")
     assert target.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"]

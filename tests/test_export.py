@@ -14,7 +14,7 @@ import pytest
 from pipeline.names import RULE
 from pipeline import store
 from pipeline.store import Data, load, write_artifact
-from pipeline.errors import LamicError, StageOrderError
+from pipeline.errors import StageOrderError
 from tests.conftest import lamic, tree_hashes
 
 DATASETS = {
@@ -50,16 +50,29 @@ def test_load_returns_every_dataset_with_its_unit_in_one_line(run):
     assert load(run / "runs" / "mine" / "cdmp.h5", "train-cdmp").keys() == data.keys()
 
 
-def test_load_refuses_a_file_it_cannot_name_or_read_with_one_line(run):
+def test_load_takes_the_stage_from_the_file_and_refuses_what_it_cannot_read_with_one_line(run):
     os.replace(run / "runs" / "mine" / "cdmp.h5", run / "copy.h5")
-    with pytest.raises(LamicError, match=r"copy\.h5: not the name of a stage's artifact \(cdmp\.h5, .*stage='train-cdmp'"):
-        load("copy.h5")
+    data = load("copy.h5")  # a renamed copy: its stage is the one it records
+    assert list(data) == sorted(DATASETS) and np.array_equal(data["t"][0], DATASETS["t"].values)
     assert "t" in load("copy.h5", stage="train-cdmp")
     with pytest.raises(StageOrderError, match="written by stage 'train-cdmp', expected 'demos'"):
         load("copy.h5", stage="demos")
     (run / "demos.h5").write_bytes(b"not hdf5 at all")
-    with pytest.raises(StageOrderError, match=r"demos\.h5: .*rerun stage demos"):
+    with pytest.raises(StageOrderError, match=r"^\S*demos\.h5: not a readable HDF5 file \(truncated\?\); rerun the stage that wrote it$"):
         load(run / "demos.h5")
+    with pytest.raises(StageOrderError, match=r"demos\.h5: .*rerun stage demos$"):
+        load(run / "demos.h5", stage="demos")
+    with pytest.raises(StageOrderError, match=r"^\S*gone\.h5: missing$"):
+        load(run / "gone.h5")
+    for stage, shown in (("line\nbreak", "'line\\\\nbreak'"), (7, "7")):
+        with h5py.File(run / "copy.h5", "r+") as f:
+            f.attrs["stage"] = stage
+        with pytest.raises(StageOrderError, match=rf"copy\.h5: damaged \(attribute 'stage' is {shown}\); rerun the stage that wrote it$"):
+            load("copy.h5")
+    with h5py.File(run / "copy.h5", "r+") as f:
+        del f.attrs["stage"]
+    with pytest.raises(StageOrderError, match=r"copy\.h5: damaged \(attribute 'stage' is missing\); rerun the stage that wrote it$"):
+        load("copy.h5")
 
 
 def test_export_writes_each_dataset_as_csv_with_units_in_the_header(run):

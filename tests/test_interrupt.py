@@ -217,7 +217,7 @@ def _failing_disk(monkeypatch, target: str, code: str, when: str) -> None:
     (where NFS reports a full disk)."""
     import errno
 
-    from pipeline import store
+    from pipeline.store import publish
 
     def refuse():
         raise OSError(getattr(errno, code), DISK_ERRORS[code])
@@ -258,8 +258,8 @@ def _failing_disk(monkeypatch, target: str, code: str, when: str) -> None:
             refuse()
         return real_fsync(fd)
 
-    monkeypatch.setattr(store, "open", opening, raising=False)
-    monkeypatch.setattr(store.os, "fsync", fsync)
+    monkeypatch.setattr(publish, "open", opening, raising=False)
+    monkeypatch.setattr(publish.os, "fsync", fsync)
 
 
 @pytest.mark.parametrize(("stage", "target", "code", "when"), FULL, ids=[f"{s}-{Path(t).name}-{c}-{w}" for s, t, c, w in FULL])

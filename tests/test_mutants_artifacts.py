@@ -32,12 +32,12 @@ def test_a_staging_that_fails_before_its_temp_file_exists_raises_its_own_error(t
     # FileNotFoundError from cleaning up a temp file that was never made.
     import errno
 
-    from pipeline import store
+    from pipeline.store import publish
 
     def no_space(*_args, **_kw):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(store, "open", no_space, raising=False)
+    monkeypatch.setattr(publish, "open", no_space, raising=False)
     with pytest.raises(OSError) as err:
         stage_file(tmp_path / "reports" / "report.html", b"<html/>")
     assert err.value.errno == errno.ENOSPC

@@ -26,6 +26,8 @@ import pytest
 from pipeline import store
 from pipeline.experiments import runner
 from pipeline.store import Data, write_artifact
+from pipeline.store.hashing import content_hash
+from pipeline.store.lowlevel import Reader, plain
 from pipeline.config import load_config, section_dump
 from pipeline.stages import TOY
 
@@ -135,12 +137,12 @@ def test_status_loads_the_store_and_the_config_but_no_stage_core_robot_or_plotti
 def _high_level(path: Path) -> tuple[dict, dict]:
     """The attributes and datasets as pipeline.store read them before the low-level reader."""
     with h5py.File(path, "r") as f:
-        attrs = {k: store._plain(v) for k, v in f.attrs.items()}
+        attrs = {k: plain(v) for k, v in f.attrs.items()}
         arrays = {}
 
         def visit(name, obj):
             if isinstance(obj, h5py.Dataset):
-                arrays[name] = (obj[()], store._plain(obj.attrs.get("units", "")))
+                arrays[name] = (obj[()], plain(obj.attrs.get("units", "")))
 
         f.visititems(visit)
     return attrs, arrays
@@ -148,7 +150,7 @@ def _high_level(path: Path) -> tuple[dict, dict]:
 
 def _low_level(path: Path) -> tuple[dict, dict]:
     with h5py.File(path, "r") as f:
-        return store._Reader(f).attrs(), store._Reader(f).datasets()
+        return Reader(f).attrs(), Reader(f).datasets()
 
 
 def _same(a, b) -> bool:
@@ -213,4 +215,4 @@ def test_the_content_hash_and_attributes_of_a_written_artifact_are_those_h5py_re
     _assert_same_reads(path)
     attrs, arrays = _high_level(path)
     art = store.Artifact(path, "demos")
-    assert art.content_hash() == store._content_hash(attrs, arrays) == art.attrs["content_sha256"]
+    assert art.content_hash() == content_hash(attrs, arrays) == art.attrs["content_sha256"]
