@@ -1,57 +1,44 @@
-"""The lamic command line: parse, load the config, call the runner. No numerics, no HDF5 here.
+"""The lamic command line: parse, call one function of pipeline.experiments, print. No numerics,
+no HDF5 here: what a command does (running stages with their companions, a baseline's seeds,
+what clean removes, export's checks, a sweep) is in pipeline.experiments, which hands back what to
+print, or reports its progress through a callback (_printer).
 
 Every user-fixable problem arrives as a LamicError (or as an exception of reading the input, such
 as an OSError naming a file: INPUT_ERRORS) and leaves as one line on stderr with exit status 2,
 with the numerical warnings that preceded it appended to that line rather than printed before it;
 an interrupted command says so and exits 130. See _guarded.
 
-Importing this module loads typer and the stage table only: the runner, the config models
-(pydantic), numpy and h5py are imported by the commands that use them, so that `lamic --help` and
-`lamic <command> --help` start fast (issue 13). tests/test_startup.py holds that line.
+Importing this module loads typer, the stage table and pipeline.experiments' light modules
+(completion, layout, messages) only: the runner, the config models (pydantic), numpy and h5py are
+imported by the commands that use them, so that `lamic --help` and `lamic <command> --help` start
+fast (issue 13). tests/test_startup.py holds that line.
 
 Help is click's plain text (rich_markup_mode=None), so a bracket such as "[t, x, xd]" shows as
 written. The command list follows the pipelines (COMMAND_ORDER), a stage's text is labelled with the
 pipelines that have it ("Toy example:", "Arm:"), and every suggested command repeats the user's
-own --config and --set flags (_again).
+own --config and --set flags (messages.again).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import json
 import os
 import sys
 import time
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Literal
+from typing import Annotated, Literal
 
 import typer
 
 from pipeline.errors import LamicError
-from pipeline.stages import PIPELINES, Stage
-
-if TYPE_CHECKING:
-    from pipeline.experiments import runner
-    from pipeline.config import Config
+from pipeline.experiments import completion
+from pipeline.experiments.layout import stage_order
+from pipeline.experiments.messages import MAX_ERROR, again, one_line  # noqa: F401  (MAX_ERROR: the limit of an error line)
+from pipeline.stages import PIPELINES
 
 LABELS = {"toy": "Toy example", "arm": "Arm"}  # the pipelines as the help names them
-
-
-def _stage_order() -> tuple[str, ...]:
-    """Every stage name once, in pipeline order: the arm's, with each toy-only stage after the
-    stage it follows in the toy (demos, fit, fuse, train-cdmp, learn-hyper, control, evaluate,
-    scan, report)."""
-    order = [s.name for s in PIPELINES["arm"]]
-    toy = [s.name for s in PIPELINES["toy"]]
-    for k, name in enumerate(toy):
-        if name not in order:
-            order.insert(order.index(toy[k - 1]) + 1 if k else 0, name)
-    return tuple(order)
-
-
-STAGE_NAMES = _stage_order()
+STAGE_NAMES = stage_order()  # every stage once, in pipeline order: the command list, the STAGE choices
 
 
 def _pipelines_text() -> str:
@@ -119,8 +106,6 @@ QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing 
 StageName = Literal[STAGE_NAMES]  # type: ignore[valid-type]  (the choices typer checks --until and STAGE against)
 
 
-MAX_ERROR = 10_000  # characters of an error line (before the warnings appended to it): a backstop against a
-# message quoting a huge input; a list of valid choices (the frames of a URDF) stays whole
 # Exceptions other than LamicError that come of the input, not of a bug: a file that cannot be read
 # or written, text that is not UTF-8, input nested too deeply to walk, more memory than there is,
 # a number beyond the float range. Each leaves as one line too. Any other exception is a bug and
@@ -170,13 +155,6 @@ class _Warnings:
         return f" ({label}: {'; '.join(texts[:2])}{more})"
 
 
-def _one_line(text: str, limit: int = MAX_ERROR) -> str:
-    """A message as one printable line of at most ``limit`` characters: a line break or other
-    unprintable character in it (a key or a value quoted from an input) is escaped."""
-    text = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
-    return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
 def _inputs(kwargs: dict) -> str:
     """The files a command was given (its Path options and arguments), for a message."""
     paths = [str(v) for value in kwargs.values() for v in (value if isinstance(value, list) else [value]) if isinstance(v, Path)]
@@ -221,7 +199,7 @@ def _guarded(fn):
     numerical warnings behind it appended in brackets: ``lamic: error: ... (numpy: overflow
     encountered in exp)``. A command that completes (exit 0, or compare's exit 1) shows them
     afterwards, as Python would have shown them. The line itself is made one printable line of at
-    most MAX_ERROR characters (_one_line). LAMIC_TRACEBACK=1 lets an INPUT_ERRORS exception show
+    most MAX_ERROR characters (messages.one_line). LAMIC_TRACEBACK=1 lets an INPUT_ERRORS exception show
     its traceback instead, for debugging.
     """
 
@@ -233,7 +211,7 @@ def _guarded(fn):
             try:
                 result = fn(*args, **kwargs)
             except LamicError as err:
-                typer.echo(f"lamic: error: {_one_line(str(err))}{held.suffix()}", err=True)
+                typer.echo(f"lamic: error: {one_line(str(err))}{held.suffix()}", err=True)
                 raise typer.Exit(2) from None
             except KeyboardInterrupt:
                 typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
@@ -246,7 +224,7 @@ def _guarded(fn):
                 if os.environ.get("LAMIC_TRACEBACK"):
                     raise
                 line = _input_error(err, fn.__name__.removesuffix("_command").replace("_", "-"), kwargs)
-                typer.echo(f"lamic: error: {_one_line(line)}{held.suffix()}", err=True)
+                typer.echo(f"lamic: error: {one_line(line)}{held.suffix()}", err=True)
                 raise typer.Exit(2) from None
         held.replay()
         if isinstance(result, typer.Exit):
@@ -256,43 +234,37 @@ def _guarded(fn):
     return wrapper
 
 
-def _setup(config: Path, sets: list[str] | None) -> tuple[Config, runner.Paths]:
-    """The command's config (with the run's recorded import, runner.load) and its run's paths."""
-    from pipeline.experiments import runner
+def _printer(quiet: bool, skip: str):
+    """The report callback of pipeline.experiments.pipeline_run: prints each event as it comes.
+    A stage done is ``[k/N] stage wrote <artifact> (<time>)`` and its summary; a fresh one,
+    ``stage`` and ``skip``; a companion run's lines are indented. Its warnings go to stderr, also
+    when ``quiet``, which prints nothing else."""
+    from pipeline.experiments import pipeline_run as events
 
-    return runner.load(config, list(sets or []))
+    def show(event) -> None:
+        indent = "   " * getattr(event, "depth", 0)
+        if isinstance(event, events.StageDone):
+            for warning in event.warnings:
+                typer.echo(f"lamic: warning: {warning}", err=True)
+            if quiet:
+                return
+            step = f"[{event.number}/{event.total}] " if event.number is not None else ""
+            if event.out is None:
+                typer.echo(f"{indent}{step}{event.stage:<12} {skip}")
+                return
+            typer.echo(f"{indent}{step}{event.stage:<12} wrote {event.out} ({event.seconds:.2f} s)")
+            if event.summary:
+                typer.echo(f"{indent}{'':<{len(step) + 12}} {event.summary}")
+        elif quiet:
+            return
+        elif isinstance(event, events.CompanionStart):
+            typer.echo(f"{indent}-- companion run {event.run} ({event.k} of {event.n}), read by {event.reader}")
+        elif isinstance(event, events.RunResumes):
+            typer.echo(f"{indent}-- run {event.run}")
+        elif isinstance(event, events.SeedStart):
+            typer.echo(f"-- {event.run} (seed {event.seed})")
 
-
-def _again(config: Path | str, sets) -> str:
-    """The user's own config and overrides as they would type them again, for a command the CLI
-    suggests: ``configs/x.yaml --set run.name=foo`` (each word quoted for a POSIX shell), so that
-    the suggestion targets the same run. It goes where runner.execute puts its config file."""
-    import shlex
-
-    return " ".join([shlex.quote(str(config)), *(f"--set {shlex.quote(item)}" for item in sets or [])])
-
-
-def _run_stale(stage: Stage, cfg: Config, paths: runner.Paths, again: str, force: bool, quiet: bool, skip: str,
-               step: str = "", indent: str = ""):
-    """Run a stage unless it is fresh (and not forced); say which, unless quiet. ``again`` is the
-    user's config and overrides (_again) for a suggested command; ``step`` a prefix such as
-    "[3/8] ", ``indent`` one for a companion run's lines."""
-    from pipeline import progress
-    from pipeline.experiments import runner
-
-    start = time.perf_counter()
-    progress.enabled = not quiet
-    out, result = runner.run_if_stale(stage, cfg, paths, again, force=force)
-    if result is None:
-        if not quiet:
-            typer.echo(f"{indent}{step}{stage.name:<12} {skip}")
-        return
-    for warning in result.warnings:
-        typer.echo(f"lamic: warning: {warning}", err=True)
-    if not quiet:
-        typer.echo(f"{indent}{step}{stage.name:<12} wrote {out} ({time.perf_counter() - start:.2f} s)")
-        if result.summary:
-            typer.echo(f"{indent}{'':<{len(step) + 12}} {result.summary}")
+    return show
 
 
 def _kinds(name: str) -> list[str]:
@@ -315,29 +287,20 @@ def _stage_help(name: str) -> str:
     return f"Run stage {name} ({where}).\n\n" + "\n\n".join(f"{LABELS[kind]}: {text}" for kind, (_, _, text) in texts.items())
 
 
-def _run_named_stage(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool,
-                     imported: list[str] | None = None, source: Path | None = None) -> None:
-    """Run one stage of the config's run if stale. ``imported`` (with its ``source`` file) are the
-    overrides of `lamic demos --from`: applied before ``sets`` and, once the stage has run,
-    recorded as the run's import (runner.remember_import), so later commands keep them."""
-    from pipeline.experiments import runner
+def _run_stage_command(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool,
+                       imported: list[str] | None = None, source: Path | None = None) -> None:
+    """Run one stage of the config's run if stale (pipeline_run.run_named_stage); ``imported``
+    and ``source`` are those of `lamic demos --from`."""
+    from pipeline.experiments import pipeline_run
 
-    cfg, paths = _setup(config, [*(imported or []), *(sets or [])])
-    stages = runner.pipeline_for(cfg)
-    if name not in stages:
-        raise LamicError(
-            f"{config}: stage {name} is not part of the {cfg.kind} pipeline; its stages are {', '.join(stages)}"
-        )
-    again = _again(config, sets)
-    with runner.locked(paths):
-        _run_stale(stages[name], cfg, paths, again, force, quiet, f"fresh, nothing to do (`lamic {name} --config {again} --force` reruns it)")
-        if imported:
-            runner.remember_import(paths, imported, source)
+    skip = f"fresh, nothing to do (`lamic {name} --config {again(config, sets)} --force` reruns it)"
+    pipeline_run.run_named_stage(name, config, list(sets or []), force=force, quiet=quiet, report=_printer(quiet, skip),
+                                 imported=imported, source=source)
 
 
 def _stage_command(name: str):
     def command(config: ConfigOption, set_: SetOption = None, force: ForceOption = False, quiet: QuietOption = False):
-        _run_named_stage(name, config, set_, force, quiet)
+        _run_stage_command(name, config, set_, force, quiet)
 
     command.__name__ = command.__qualname__ = f"{name.replace('-', '_')}_command"  # names the command in a refusal
     command.__doc__ = _stage_help(name)
@@ -355,20 +318,6 @@ FROM_HELP = (
 NO_IMPORT_HELP = "Forget the run's import (runs/<run>/import.json) and use the config's demos section again."
 
 
-def _from_overrides(from_: Path, sets: list[str]) -> list[str]:
-    """The overrides of `lamic demos --from FILE`: demos.kind=file, then demos.path=FILE (the kind
-    switch keeps the config's dt and margin, pipeline.config.KINDS). A --set that replaces what
-    --from sets (demos, demos.kind, demos.path) is a conflict, refused."""
-    for item in sets:
-        key = [part.strip() for part in item.partition("=")[0].split(".")]
-        if key[0] == "demos" and (len(key) == 1 or key[1] in ("kind", "path")):
-            raise LamicError(
-                f"--set {item!r} conflicts with --from {from_}: --from sets demos.kind=file and demos.path; "
-                f"give one or the other (other demos keys, e.g. demos.dt or demos.margin, may be set with --from)"
-            )
-    return ["demos.kind=file", f"demos.path={json.dumps(str(from_.resolve()))}"]
-
-
 @app.command("demos", help=_stage_help("demos") + "\n\n--from FILE imports recorded demonstrations into the run (see --from).")
 @_guarded
 def demos_command(
@@ -379,24 +328,17 @@ def demos_command(
     from_: Annotated[Path | None, typer.Option("--from", metavar="FILE", help=FROM_HELP)] = None,
     no_import: Annotated[bool, typer.Option("--no-import", help=NO_IMPORT_HELP)] = False,
 ):
-    from pipeline.experiments import runner
+    from pipeline.experiments import imports
 
     sets = list(set_ or [])
     if from_ is not None and no_import:
         raise LamicError("--from and --no-import: give one or the other")
     if no_import:
-        _, paths = _setup(config, sets)
-        with runner.locked(paths):
-            if runner.forget_import(paths) and not quiet:
-                typer.echo(f"forgot the import of {paths.runs}; demos come from {config} again")
-    imported = _from_overrides(from_, sets) if from_ is not None else None
-    if from_ is not None:
-        from pipeline.config import load_config
-
-        if load_config(config, sets).kind != "arm":
-            raise LamicError(f"--from {from_}: {config} is the toy example, whose one demonstration is synthetic "
-                             f"(demos.kind: toy); recorded demonstrations are for the arm")
-    _run_named_stage("demos", config, sets, force, quiet, imported, from_)
+        paths = imports.drop_import(config, sets)
+        if paths is not None and not quiet:
+            typer.echo(f"forgot the import of {paths.runs}; demos come from {config} again")
+    imported = imports.from_overrides(config, from_, sets) if from_ is not None else None
+    _run_stage_command("demos", config, sets, force, quiet, imported, from_)
 
 
 for _name in dict.fromkeys(stage.name for stages in PIPELINES.values() for stage in stages):
@@ -420,55 +362,14 @@ def run_command(
     with the time it took; companion runs (report.setups, report.seeds) are run, indented and
     numbered on their own, before the stage that reads them. Reads the config; writes every
     stage's artifact in runs/<run>/ and the reports in reports/<run>/."""
-    from pipeline.experiments import runner
+    from pipeline.experiments import pipeline_run
 
     start = time.perf_counter()
-    cfg, paths = _setup(config, set_)
-    _run_pipeline(cfg, paths, _again(config, set_), force, quiet, until)
+    paths, whole = pipeline_run.run(config, list(set_ or []), force=force, quiet=quiet, until=until,
+                                    report=_printer(quiet, "fresh, skipped"))
     if not quiet:
         took = f"({time.perf_counter() - start:.1f} s)"
-        last = list(runner.pipeline_for(cfg))[-1]
-        typer.echo(f"reports in {paths.reports}/ {took}" if until in (None, last) else f"done up to {until} {took}")
-
-
-def _run_pipeline(cfg: Config, paths: runner.Paths, again: str, force: bool, quiet: bool, until: str | None = None,
-                  indent: str = "") -> None:
-    """Run a config's stale stages in order (up to ``until``), its companion runs before the stage
-    that reads them. ``again``: the user's config and overrides (_again), for suggested commands."""
-    from pipeline.experiments import runner
-
-    stages = runner.pipeline_for(cfg)
-    if until is not None and until not in stages:
-        raise LamicError(f"--until {until}: not a stage of the {cfg.kind} pipeline; its stages are {', '.join(stages)}")
-    names = list(stages)
-    total = names.index(until) + 1 if until is not None else len(names)
-    with runner.locked(paths):
-        for number, stage in enumerate(stages.values(), 1):
-            if stage.companion_input is not None:
-                others = runner.companions(cfg)
-                for k, other in enumerate(others, 1):
-                    if not quiet:
-                        typer.echo(f"{indent}-- companion run {other.run.name} ({k} of {len(others)}), read by {stage.name}")
-                    _run_pipeline(other, runner.Paths(paths.root, other.run.name), _again(other.source, other.overrides),
-                                  force, quiet, indent=indent + "   ")
-                if others and not quiet:
-                    typer.echo(f"{indent}-- run {cfg.run.name}")
-            _run_stale(stage, cfg, paths, again, force, quiet, "fresh, skipped", f"[{number}/{total}] ", indent)
-            if stage.name == until:
-                break
-
-
-def _seed_list(text: str) -> list[int]:
-    """'0-4' or '0,2,7' (or a mix) -> seeds."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        low, dash, high = part.strip().partition("-")
-        if not low.isdigit() or (dash and not high.isdigit()):
-            raise LamicError(f"--seeds {text!r}: expected seeds such as 0-4 or 0,2,7")
-        seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
-    if len(set(seeds)) != len(seeds) or not 2 <= len(seeds) <= 100:
-        raise LamicError(f"--seeds {text!r}: expected 2 to 100 distinct seeds")
-    return seeds
+        typer.echo(f"reports in {paths.reports}/ {took}" if whole else f"done up to {until} {took}")
 
 
 @app.command("baseline")
@@ -483,25 +384,13 @@ def baseline_command(
     """Run each config under every seed (runs <name>-seed<k>, the config's own seed as <name>)
     and write <out>/<name>.json: per metric the mean, std and n over the seeds, the better
     direction and the tolerance `lamic compare` judges by (the rule is in pipeline.experiments.baseline)."""
-    from pipeline import store
-    from pipeline.experiments import baseline, compare, runner
+    from pipeline.experiments import baseline
 
-    chosen = _seed_list(seeds)
+    chosen = baseline.seed_list(seeds)
     made_at = baseline.commit()  # before the runs: the files this command writes make the tree dirty
     for config in configs:
-        base, _ = _setup(config, set_)
-        samples = {}
-        for seed in chosen:
-            cfg = runner.seed_variant(base, seed)
-            paths = runner.Paths(Path("."), cfg.run.name)
-            if not quiet:
-                typer.echo(f"-- {cfg.run.name} (seed {seed})")
-            _run_pipeline(cfg, paths, _again(cfg.source, cfg.overrides), False, quiet)
-            samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
-        params = store.artifact_configs(runner.Paths(Path("."), base.run.name).runs)
-        document = baseline.document(samples, [str(config)], params, made_at)
-        target = out / f"{base.run.name}.json"
-        store.write_file_atomic(target, (json.dumps(document, indent=2, sort_keys=True) + "\n").encode())
+        target, document = baseline.write(config, list(set_ or []), chosen, out, made_at, quiet=quiet,
+                                          report=_printer(quiet, "fresh, skipped"))
         typer.echo(f"wrote {target}: {len(document['metrics'])} metrics over seeds {seeds}")
 
 
@@ -539,75 +428,15 @@ def compare_command(
 def status_command(config: ConfigOption, set_: SetOption = None):
     """Print each stage as fresh, stale, missing or incomplete, with the reason. Reads the config
     and runs/<run>/; writes nothing."""
-    from pipeline.experiments import runner
+    from pipeline.experiments import status
 
-    cfg, paths = _setup(config, set_)
-    _numpy_without_blas_threads()
-    for s in runner.statuses(cfg, paths).values():
-        typer.echo(f"{s.stage:<12} {s.state:<10} {s.reason}".rstrip())
-    readers: dict[tuple[str, Path], list[str]] = {}
-    for stage in runner.pipeline_for(cfg).values():
-        for key, path in runner.external_files(stage, cfg).items():
-            readers.setdefault((key, path), []).append(stage.name)
-    for (key, path), names in readers.items():  # config paths, as resolved
-        typer.echo(f"{key} = {path} (read by {', '.join(names)})")
-    if runner.imported_overrides(paths):
-        typer.echo(f"demos imported by `lamic demos --from` ({paths.runs / runner.IMPORT}); "
-                   f"`lamic demos --config {_again(config, set_)} --no-import` returns to the config's demos")
-
-
-def _numpy_without_blas_threads() -> None:
-    """Load numpy with a single OpenBLAS thread, for a command that does no linear algebra
-    (status reads artifacts and hashes them): OpenBLAS starts a thread per core and sets up its
-    buffers as numpy loads, some 50 ms of a command's start on a 2-core machine. Nothing else
-    changes: a process that has numpy already (a test calling the CLI in-process) or whose user
-    chose the thread count is left alone, and the variable is gone again once numpy is loaded, so
-    no later import or child process sees it."""
-    if "numpy" in sys.modules or any(v in os.environ for v in ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")):
-        return
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
-    try:
-        import numpy  # noqa: F401
-    finally:
-        del os.environ["OPENBLAS_NUM_THREADS"]
-
-
-RUNS, REPORTS = Path("runs"), Path("reports")
-BASELINES = REPORTS / "baseline"  # the committed CI baselines (`make baseline`): lamic clean never removes them
-
-
-def _run_names(base: Path) -> list[str]:
-    """The runs with folders under ``base`` (runs/ or reports/), sweep variants as <sweep>/<variant>."""
-    from pipeline.names import run_names
-
-    return run_names(base)
-
-
-def _top_names(base: Path) -> list[str]:
-    """The folders directly under ``base`` that are runs or sweeps, by name."""
-    from pipeline.names import folders
-
-    return [p.name for p in folders(base)]
-
-
-def _held(names: list[str], what: str) -> str:
-    shown = ", ".join(names[:12]) + (f" and {len(names) - 12} more" if len(names) > 12 else "")
-    return f"{what} holds {shown}" if names else f"{what} holds no runs"
-
-
-def _run_name(name: str) -> str:
-    """A RUN argument: a run's name (a sweep's variant as <sweep>/<variant>), never a path."""
-    from pipeline.names import RULE, RUN_NAME
-
-    if not RUN_NAME.fullmatch(name):
-        raise LamicError(f"run {name!r}: not a run name ({RULE}); {_held(_run_names(RUNS), 'runs/')}")
-    return name
+    for line in status.lines(config, list(set_ or [])):
+        typer.echo(line)
 
 
 def _complete_run(incomplete: str) -> list[str]:
-    """Shell completion of a RUN argument: the runs under runs/ (and reports/)."""
-    return [name for name in sorted(set(_run_names(RUNS)) | set(_run_names(REPORTS)) - {"baseline"}) if name.startswith(incomplete)]
-
+    """Shell completion of a RUN argument (typer passes ``incomplete`` alone, by its name)."""
+    return completion.complete(incomplete)
 
 
 @app.command("export")
@@ -623,20 +452,12 @@ def export_command(
     a scalar as one row. DIR/index.csv lists the files (dataset, shape, dtype, unit, a scalar's
     value) and DIR/README.txt names the artifact. All the files are written or none. Reads
     runs/RUN/; writes DIR. From Python, pipeline.store.load reads an artifact directly."""
-    from pipeline.experiments import export
+    from pipeline.experiments import export, export_run
 
-    folder = RUNS / _run_name(run)
-    if not folder.is_dir():
-        raise LamicError(f"{folder}: no such run folder; {_held(_run_names(RUNS), 'runs/')}")
-    names = export.artifact_names()
-    if not (folder / names[stage]).exists():
-        present = [name for name in STAGE_NAMES if (folder / names[name]).exists()]
-        raise LamicError(f"{folder / names[stage]}: missing, so stage {stage} has no artifact in run {run} to export; "
-                         f"its stages with one: {', '.join(present) or 'none'}")
-    written, warnings_ = export.export(folder, stage, csv)
+    written, warnings_, source = export_run.export_run(run, stage, csv)
     for warning in warnings_:
         typer.echo(f"lamic: warning: {warning}", err=True)
-    typer.echo(f"wrote {len(written) - 2} CSV files, {export.INDEX} and {export.README} to {csv}/ from {folder / names[stage]}")
+    typer.echo(f"wrote {len(written) - 2} CSV files, {export.INDEX} and {export.README} to {csv}/ from {source}")
 
 
 @app.command("clean")
@@ -652,59 +473,9 @@ def clean_command(
     reports/ (such as reports/sensitivity.md). Companion runs (RUN-seed<k>, the runs of
     report.setups) are runs of their own: name them too. A run another lamic process is using is
     refused, and then nothing is removed."""
-    import fcntl
-    import shutil
-    from contextlib import ExitStack
+    from pipeline.experiments import clean
 
-    from pipeline.experiments import runner
-
-    if all_ == bool(names):
-        raise LamicError("name the runs to remove (lamic clean RUN...) or give --all, not both" if all_ else
-                         f"name the runs to remove (lamic clean RUN...) or give --all; {_held(_run_names(RUNS), 'runs/')}")
-    chosen = sorted(set(_top_names(RUNS)) | set(_top_names(REPORTS)) - {BASELINES.name}) if all_ else list(dict.fromkeys(names))
-    targets: dict[str, list[Path]] = {}
-    for name in chosen:
-        _run_name(name)
-        folders = [folder for folder in (RUNS / name, REPORTS / name) if folder != BASELINES]
-        for folder in folders:
-            if folder.is_symlink():
-                raise LamicError(f"{folder}: a symbolic link, not a run folder lamic made; remove it yourself (nothing was removed)")
-        folders = [folder for folder in folders if folder.is_dir()]
-        if not folders:
-            if REPORTS / name == BASELINES:
-                raise LamicError(f"{BASELINES}: the committed CI baselines (`make baseline`), which lamic clean never removes")
-            raise LamicError(f"run {name}: neither {RUNS / name} nor {REPORTS / name} exists; {_held(_run_names(RUNS), 'runs/')}")
-        targets[name] = folders
-    with ExitStack() as held:
-        for name, folders in targets.items():  # every lock first: a run in use removes nothing at all
-            if RUNS / name not in folders:
-                continue
-            locks = [RUNS / name / ".lock", *sorted((RUNS / name).glob("*/.lock"))]  # a sweep: its variants'
-            for lock in locks:
-                if not lock.exists() and (dry_run or lock != locks[0]):
-                    continue
-                fd = runner._open_lock(lock)
-                held.callback(os.close, fd)
-                try:
-                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
-                    raise LamicError(f"{lock.parent}: in use by lamic process {holder}; wait for it to finish (nothing was removed)") from None
-        for name, folders in targets.items():
-            shown = " and ".join(f"{folder}/" for folder in folders)
-            if dry_run:
-                typer.echo(f"would remove {shown}")
-                continue
-            for folder in reversed(folders):  # the reports first, the run folder (and its lock) last
-                try:
-                    shutil.rmtree(folder)
-                except FileNotFoundError:  # gone meanwhile (a refused command tidying its empty run)
-                    pass
-            typer.echo(f"removed {shown}")
-    if not targets:
-        typer.echo(f"nothing to clean: {RUNS}/ and {REPORTS}/ hold no runs")
-    if all_ and BASELINES.is_dir():
-        typer.echo(f"kept {BASELINES}/ (the committed CI baselines)")
+    clean.clean(list(names or []), all_, dry_run=dry_run, say=typer.echo)
 
 
 SWEEP_HELP = (
@@ -737,68 +508,20 @@ def sweep_command(
     computed once, through the stage cache in runs/.cache/. A failing variant is reported and
     the others go on; the sweep exits 1 if any failed. Writes reports/<sweep>/summary.csv and
     summary.html: one row per variant, its swept values and its metrics."""
-    from pipeline.experiments import summary, sweep
+    from pipeline.experiments import sweeping
 
-    if file is not None and (config is not None or grid or zip_ or seeds):
-        raise LamicError("give a sweep file, or --config with --grid/--zip/--seeds, not both")
-    if file is not None:
-        plan = sweep.read(file)
-        plan = dataclasses.replace(plan, name=name or plan.name, sets=(*plan.sets, *(set_ or [])), until=until or plan.until)
-        plan = sweep.checked(plan)
-    elif config is not None:
-        from pipeline.config import load_config
-
-        default = f"{load_config(config, list(set_ or [])).run.name}-sweep"
-        plan = sweep.from_options(config, name or default, grid or [], zip_ or [], seeds, list(set_ or []), until)
-    else:
-        raise LamicError("give a sweep file (lamic sweep configs/sweeps/obstacles.yaml), or --config with --grid, --zip or --seeds")
+    plan = sweeping.plan_for(file, config, grid or [], zip_ or [], seeds, name, list(set_ or []), until)
     root = Path(".")
     if dry_run:
-        todo = sweep.plan(plan, root)
-        for variant, stages in todo:
-            what = "; ".join(f"{stage} ({why})" for stage, why in stages.items()) or "nothing (every stage is fresh)"
-            typer.echo(f"{variant.run}: {what}")
-        busy = sum(1 for _, stages in todo if stages)
-        typer.echo(f"{len(todo)} variants, {busy} with stages to compute")
+        for line in sweeping.dry_run(plan, root):
+            typer.echo(line)
         return
-    from pipeline import progress
-
-    progress.enabled = not quiet
-    variants = plan.variants()
-    if not quiet:
-        where = scheduler or f"a local cluster of {workers or os.cpu_count()} worker process(es)"
-        typer.echo(f"sweep {plan.name}: {len(variants)} variants of {plan.base} on {where}")
-    results = sweep.run(plan, root, scheduler=scheduler, workers=workers, on_done=None if quiet else _sweep_progress)
-    order = {v.run: i for i, v in enumerate(variants)}
-    results.sort(key=lambda item: order[item[0].run])
-    csv_path, html_path = summary.write(root, plan.name, sweep.variants_table(results), list(plan.metrics))
-    computed = sum(len(r["computed"]) for _, r in results)
-    reused = sum(len(r["reused"]) for _, r in results)
-    if not quiet:
-        typer.echo(f"{computed} stages computed, {reused} reused from the stage cache; summary in {csv_path} and {html_path}")
-    failed = [(v, r) for v, r in results if r["error"]]
+    failed, total = sweeping.run(plan, root, scheduler=scheduler, workers=workers, say=None if quiet else typer.echo)
     for variant, record in failed:
-        typer.echo(f"lamic: variant {variant.run} failed: {_one_line(record['error'])}", err=True)
+        typer.echo(f"lamic: variant {variant.run} failed: {one_line(record['error'])}", err=True)
     if failed:
-        typer.echo(f"lamic: {len(failed)} of {len(results)} variants failed", err=True)
+        typer.echo(f"lamic: {len(failed)} of {total} variants failed", err=True)
         raise typer.Exit(1)
-
-
-def _sweep_progress(variant, record, done: int, total: int, eta: float) -> None:
-    """One line per finished variant: [k/N], its run, what it computed, its time and the ETA."""
-    width = len(str(total))
-    if record["error"]:
-        what = "FAILED: " + _one_line(record["error"], 200)
-    else:
-        parts = [f"{label} {', '.join(record[label])}" for label in ("computed", "reused") if record[label]]
-        what = "; ".join(parts) or "fresh, nothing to do"
-    left = f", ETA {_duration(eta)}" if done < total else ""
-    typer.echo(f"[{done:>{width}}/{total}] {variant.run}: {what} ({record['seconds']:.1f} s{left})")
-
-
-def _duration(seconds: float) -> str:
-    minutes, secs = divmod(int(round(seconds)), 60)
-    return f"{minutes} min {secs:02d} s" if minutes else f"{secs} s"
 
 
 @app.command("runs")
@@ -823,7 +546,7 @@ def show_command(
     with their state and reason, and its metrics. Reads runs/RUN/ and reports/RUN/; writes nothing."""
     from pipeline.experiments import catalog
 
-    typer.echo(catalog.show(Path("."), _run_name(run)))
+    typer.echo(catalog.show(Path("."), completion.checked(run)))
 
 
 @app.command("gc")
@@ -837,7 +560,7 @@ def gc_command(
     from pipeline.names import run_names
 
     store = cache.Cache(Path("."))
-    runs = [RUNS / name for name in run_names(RUNS)]
+    runs = [Path("runs") / name for name in run_names(Path("runs"))]
     if dry_run:
         unused = store.unused(runs)
         typer.echo(f"would remove {len(unused)} of {len(store.entries())} cache entries")

@@ -7,8 +7,9 @@ import shutil
 
 import pytest
 
+from pipeline.errors import LamicError
+from pipeline.experiments import clean, completion, runner
 from pipeline.names import RULE
-from pipeline.experiments import runner
 from tests.conftest import REPO, lamic, tree_hashes
 
 
@@ -134,3 +135,68 @@ def test_make_clean_uses_lamic_clean():
     text = (REPO / "Makefile").read_text()
     recipe = text.split("\nclean:\n", 1)[1].split("\n\n", 1)[0]
     assert "$(LAMIC) clean --all" in recipe
+
+
+# --------------------------------------------------------------------------------------------
+# The same, without typer: pipeline.experiments.clean and .completion on a tree of their own.
+
+
+def test_the_plan_names_each_run_s_folders_and_never_the_baselines(tmp_path):
+    _runs(tmp_path, "toy", "sweep/a")
+    (tmp_path / "reports" / "baseline").mkdir()
+    (tmp_path / "reports" / "orphan").mkdir()
+    runs, reports = tmp_path / "runs", tmp_path / "reports"
+    before = tree_hashes(tmp_path)
+    assert clean.targets(["toy", "toy"], False, tmp_path) == {"toy": [runs / "toy", reports / "toy"]}
+    assert clean.targets([], True, tmp_path) == {
+        "orphan": [reports / "orphan"], "sweep": [runs / "sweep", reports / "sweep"], "toy": [runs / "toy", reports / "toy"],
+    }
+    with pytest.raises(LamicError, match=rf"^{reports / 'baseline'}: the committed CI baselines"):
+        clean.targets(["baseline"], False, tmp_path)
+    with pytest.raises(LamicError, match=r"^run '\.\./x': not a run name .*; runs/ holds sweep/a, toy$"):
+        clean.targets(["../x"], False, tmp_path)
+    with pytest.raises(LamicError, match=rf"^run gone: neither {runs / 'gone'} nor {reports / 'gone'} exists"):
+        clean.targets(["gone"], False, tmp_path)
+    assert tree_hashes(tmp_path) == before  # a plan removes nothing
+
+
+def test_clean_says_each_run_as_it_goes_and_a_dry_run_removes_nothing(tmp_path):
+    _runs(tmp_path, "toy", "other")
+    (tmp_path / "reports" / "baseline").mkdir()
+    lines: list[str] = []
+    before = tree_hashes(tmp_path)
+    clean.clean([], True, dry_run=True, say=lines.append, root=tmp_path)
+    assert tree_hashes(tmp_path) == before
+    assert lines == [
+        f"would remove {tmp_path}/runs/other/ and {tmp_path}/reports/other/",
+        f"would remove {tmp_path}/runs/toy/ and {tmp_path}/reports/toy/",
+        f"kept {tmp_path}/reports/baseline/ (the committed CI baselines)",
+    ]
+    lines.clear()
+    clean.clean(["toy"], False, dry_run=False, say=lines.append, root=tmp_path)
+    assert lines == [f"removed {tmp_path}/runs/toy/ and {tmp_path}/reports/toy/"]
+    assert not (tmp_path / "runs" / "toy").exists() and (tmp_path / "runs" / "other" / "demos.h5").exists()
+
+
+def test_clean_refuses_a_sweep_whose_variant_is_in_use(tmp_path):
+    _runs(tmp_path, "sweep/a", "sweep/b")
+    lines: list[str] = []
+    with runner.locked(runner.Paths(tmp_path, "sweep/b")):
+        with pytest.raises(LamicError, match=r"sweep/b: in use by lamic process \d+; wait for it to finish \(nothing was removed\)$"):
+            clean.clean(["sweep"], False, dry_run=False, say=lines.append, root=tmp_path)
+    assert lines == [] and (tmp_path / "runs" / "sweep" / "a" / "demos.h5").exists()
+
+
+def test_run_name_completion_lists_runs_and_variants_but_not_the_baselines(tmp_path):
+    _runs(tmp_path, "toy", "toy-seed1", "sweep/a")
+    (tmp_path / "reports" / "baseline").mkdir()
+    (tmp_path / "reports" / "baseline" / "toy.json").write_text("{}\n")
+    (tmp_path / "reports" / "only-report").mkdir()
+    (tmp_path / "reports" / "only-report" / "report.md").write_text("r\n")
+    assert completion.complete("", tmp_path) == ["only-report", "sweep/a", "toy", "toy-seed1"]
+    assert completion.complete("toy-", tmp_path) == ["toy-seed1"]
+    assert completion.checked("sweep/a", tmp_path) == "sweep/a"
+    with pytest.raises(LamicError, match=r"^run 'a/b/c': not a run name .*; runs/ holds sweep/a, toy, toy-seed1$"):
+        completion.checked("a/b/c", tmp_path)
+    assert completion.held([f"r{k}" for k in range(14)], "runs/") == "runs/ holds " + ", ".join(f"r{k}" for k in range(12)) + " and 2 more"
+    assert completion.held([], "runs/") == "runs/ holds no runs"

@@ -1,5 +1,6 @@
-"""Contracts of the runner (pipeline/experiments/runner.py): why a stage is fresh or not, the lock, and what
-execute() refuses.
+"""Contracts of the runner (pipeline/experiments/runner.py and the modules whose names it gives:
+freshness, locks, companions, inputs, imports): why a stage is fresh or not, the lock, what
+execute() refuses, and how pipeline_run and status run and report for the commands.
 
 Every test works on its own copy of one toy run made once per module through the runner's API
 (companions off and a one-point scan, so it takes about two seconds).
@@ -19,9 +20,10 @@ from pathlib import Path
 import h5py
 import pytest
 
-from pipeline import __version__, store
-from pipeline.experiments import runner
-from pipeline.store import TMP_MARK, Artifact, write_artifact
+from pipeline import __version__, progress, store
+from pipeline.experiments import pipeline_run, runner
+from pipeline.experiments.status import lines as status_lines
+from pipeline.store import TMP_MARK, Artifact, publish, write_artifact
 from pipeline.config import load_config, section_dump
 from pipeline.errors import LamicError, StageOrderError
 from tests.conftest import wait_for
@@ -321,7 +323,7 @@ def test_an_interrupted_stage_publishes_none_of_its_report_files(work, monkeypat
     metrics = work / "reports" / "toy" / "metrics.json"
     before = metrics.read_bytes()
     monkeypatch.setenv(store.HOLD_ENV, str(work / "held"))
-    monkeypatch.setattr(store.time, "sleep", _interrupt)  # Ctrl-C half-way through the artifact
+    monkeypatch.setattr(publish.time, "sleep", _interrupt)  # Ctrl-C half-way through the artifact
     with pytest.raises(KeyboardInterrupt):
         runner.execute(runner.pipeline_for(cfg)["evaluate"], cfg, runner.Paths(work, "toy"), "c.yaml")
     assert Artifact(run_file(work, "evaluate"), "evaluate").config["evaluate"] == {"n_samples": 101}  # old artifact kept
@@ -567,3 +569,69 @@ def test_the_lock_needs_no_reports_folder_and_says_when_the_run_folder_cannot_be
     with pytest.raises(LamicError, match="cannot create the run folder"):
         with runner.locked(bad):
             pass
+
+
+# --- running for the commands (pipeline_run, status), without typer ------------------------------
+
+
+def test_run_pipeline_reports_each_stage_numbered_and_recomputes_only_the_stale(work, monkeypatch):
+    monkeypatch.setattr(progress, "enabled", True)
+    events = []
+    cfg = config(work, "evaluate.n_samples=51")
+    pipeline_run.run_pipeline(cfg, runner.Paths(work, "toy"), "c.yaml", force=False, quiet=True, report=events.append, until="evaluate")
+    assert progress.enabled is False  # quiet: no progress bars
+    assert [(e.stage, e.number, e.total, e.depth, e.out) for e in events] == [
+        ("demos", 1, 3, 0, None), ("train-cdmp", 2, 3, 0, None), ("evaluate", 3, 3, 0, run_file(work, "evaluate")),
+    ]
+    assert events[2].seconds > 0 and events[2].summary and events[2].warnings == ()
+    after = states(work, cfg)
+    assert after["evaluate"] == FRESH and after["scan"] == ("stale", "config changed: evaluate.n_samples (101 -> 51)")  # past --until
+    with pytest.raises(LamicError, match=r"^--until fit: not a stage of the toy pipeline; its stages are demos, train-cdmp, evaluate, scan, report$"):
+        pipeline_run.run_pipeline(cfg, runner.Paths(work, "toy"), "c.yaml", force=False, quiet=True, report=events.append, until="fit")
+
+
+def test_run_says_whether_it_ran_to_the_end_and_a_named_stage_runs_alone(work):
+    events = []
+    source = work / "configs" / "toy.yaml"
+    for until, whole in ((None, True), ("report", True), ("scan", False)):
+        paths, got = pipeline_run.run(source, BASE, force=False, quiet=True, report=events.append, until=until, root=work)
+        assert (paths, got) == (runner.Paths(work, "toy"), whole)
+    assert all(e.out is None for e in events) and len(events) == 5 + 5 + 4
+    events.clear()
+    pipeline_run.run_named_stage("scan", source, BASE, force=False, quiet=True, report=events.append, root=work)
+    assert events == [pipeline_run.StageDone("scan")]  # fresh, and no [k/N] outside a run
+    with pytest.raises(LamicError, match=rf"^{source}: stage fit is not part of the toy pipeline; its stages are demos, "):
+        pipeline_run.run_named_stage("fit", source, BASE, force=False, quiet=True, report=events.append, root=work)
+
+
+def test_run_pipeline_reports_a_companion_run_before_the_stage_that_reads_it(with_companion, tmp_path):
+    root = tmp_path / "w"
+    shutil.copytree(with_companion, root)
+    other = root / "configs" / "other.yaml"
+    text = other.read_text()
+    scan = text[text.index("scan:\n"):text.index("\n\n", text.index("scan:\n"))]
+    other.write_text(text.replace(scan, "scan:\n  bumps: [0.05]\n  durations: [0.2]"))  # its scan and report are stale
+    events = []
+    pipeline_run.run_pipeline(companion_config(root), runner.Paths(root, "toy"), "c.yaml", force=False, quiet=True, report=events.append)
+    shown = [(type(e).__name__, getattr(e, "stage", getattr(e, "run", None)), e.depth) for e in events]
+    assert shown == [
+        *(("StageDone", name, 0) for name in ORDER[:4]),
+        ("CompanionStart", "toy_other", 0),
+        *(("StageDone", name, 1) for name in ORDER),
+        ("RunResumes", "toy", 0),
+        ("StageDone", "report", 0),
+    ]
+    assert events[4] == pipeline_run.CompanionStart("toy_other", 1, 1, "report", 0)
+    assert [e.stage for e in events if isinstance(e, pipeline_run.StageDone) and e.out is not None] == ["scan", "report"]  # the companion's
+    assert [e.number for e in events[5:10]] == [1, 2, 3, 4, 5] and events[-1].number == 5
+
+
+def test_status_lines_name_each_stage_s_state_and_an_import(work):
+    source = work / "configs" / "toy.yaml"
+    assert status_lines(source, BASE, work) == [f"{name:<12} fresh" for name in ORDER]
+    got = status_lines(source, [*BASE, "train_cdmp.kp=401.0"], work)
+    assert got[:2] == ["demos        fresh", "train-cdmp   stale      config changed: train_cdmp.kp (400.0 -> 401.0)"]
+    (work / "runs" / "toy" / runner.IMPORT).write_text(json.dumps({"overrides": ["demos.kind=toy"]}))
+    *_, hint = status_lines(source, ["run.name=toy"], work)
+    assert hint == (f"demos imported by `lamic demos --from` ({work / 'runs' / 'toy' / 'import.json'}); "
+                    f"`lamic demos --config {source} --set run.name=toy --no-import` returns to the config's demos")

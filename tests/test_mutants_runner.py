@@ -1,4 +1,4 @@
-"""A toy run's seed companions (pipeline/experiments/runner.py seed_variant): the same experiment under the
+"""A toy run's seed companions (pipeline/experiments/companions.py seed_variant): the same experiment under the
 other seed, without the toy's set-ups, so `report.seeds` does not also rerun every set-up."""
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ what these tests pin. numpy, h5py, the pydantic config models, pinocchio, matplo
 pandas and numba are loaded only by the commands that need them, never with the CLI itself.
 
 `lamic status` hashes every artifact of a run and of its companion runs; it does so through
-h5py's low-level API (pipeline.store._Reader), and the last tests hold that reader to exactly
+h5py's low-level API (pipeline.store.lowlevel.Reader), and the last tests hold that reader to exactly
 what h5py's high-level calls give.
 """
 

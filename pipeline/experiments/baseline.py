@@ -27,13 +27,20 @@ The rule, in one place (README.md, "Baselines", says the same):
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.stats import t as student_t
 
+from pipeline.errors import LamicError
 from pipeline.provenance import commit, machine, now
+
+if TYPE_CHECKING:
+    from pipeline.experiments.pipeline_run import Report
 
 DETERMINISTIC = 1e-9
 ABS, REL = 1e-9, 1e-6
@@ -139,3 +146,41 @@ def document(samples: dict[int, dict[str, float]], configs: list[str], params: d
         "metrics": metrics,
         "params": params,
     }
+
+
+def seed_list(text: str) -> list[int]:
+    """The seeds of `lamic baseline --seeds`: '0-4' or '0,2,7' (or a mix), 2 to 100 distinct."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        low, dash, high = part.strip().partition("-")
+        if not low.isdigit() or (dash and not high.isdigit()):
+            raise LamicError(f"--seeds {text!r}: expected seeds such as 0-4 or 0,2,7")
+        seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
+    if len(set(seeds)) != len(seeds) or not 2 <= len(seeds) <= 100:
+        raise LamicError(f"--seeds {text!r}: expected 2 to 100 distinct seeds")
+    return seeds
+
+
+def write(config_file: Path, sets: list[str], seeds: list[int], out: Path, made_at: str, *, quiet: bool,
+          report: Report, root: Path = Path(".")) -> tuple[Path, dict]:
+    """`lamic baseline` for one config: its run under every seed (runs <name>-seed<k>, the
+    config's own seed as <name>; pipeline_run.run_pipeline, its progress through ``report``),
+    then <out>/<name>.json (``document``). ``made_at`` is the commit() from before any run.
+    Returns the file written and its content."""
+    from pipeline import store
+    from pipeline.experiments import compare, pipeline_run, runner
+    from pipeline.experiments.messages import again
+
+    base, _ = runner.load(config_file, sets, root)
+    samples = {}
+    for seed in seeds:
+        config = runner.seed_variant(base, seed)
+        paths = runner.Paths(root, config.run.name)
+        report(pipeline_run.SeedStart(config.run.name, seed))
+        pipeline_run.run_pipeline(config, paths, again(config.source, config.overrides), force=False, quiet=quiet, report=report)
+        samples[seed] = compare.read_metrics(paths.reports / "metrics.json")
+    params = store.artifact_configs(runner.Paths(root, base.run.name).runs)
+    content = document(samples, [str(config_file)], params, made_at)
+    target = out / f"{base.run.name}.json"
+    store.write_file_atomic(target, (json.dumps(content, indent=2, sort_keys=True) + "\n").encode())
+    return target, content

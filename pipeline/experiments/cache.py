@@ -202,7 +202,7 @@ class Cache:
         )
 
 
-# The attributes write_artifact sets itself (pipeline.store._prepare and _image); the rest are
+# The attributes write_artifact sets itself (pipeline.store.publish._prepare and _image); the rest are
 # the stage's own. The runner adds "code" again when it publishes.
 WRITTEN_BY_LAMIC = {"schema", "stage", "run", "config", "config_sha256", "inputs", "seed", "files", "code",
                     "lamic_version", "created_utc", "content_sha256", "complete"}
