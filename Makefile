@@ -121,7 +121,7 @@ sensitivity: $(STAMP)
 	@echo "written: reports/sensitivity.md"
 
 # Mutation testing (never part of CI; about 30 min on 2 cores): mutmut mutates pipeline/core/,
-# artifacts.py, runner.py and compare.py ([tool.mutmut] in pyproject.toml) and runs each mutant
+# the store, the runner modules and compare ([tool.mutmut] in pyproject.toml) and runs each mutant
 # against only the selected tests that reach it. A fresh campaign each time: mutants/ is rebuilt.
 # TESTING.md quotes the scores and explains each equivalent survivor.
 MUT_STAMP := $(VENV)/.installed-mutation

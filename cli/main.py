@@ -452,9 +452,9 @@ def export_command(
     a scalar as one row. DIR/index.csv lists the files (dataset, shape, dtype, unit, a scalar's
     value) and DIR/README.txt names the artifact. All the files are written or none. Reads
     runs/RUN/; writes DIR. From Python, pipeline.store.load reads an artifact directly."""
-    from pipeline.experiments import export, export_run
+    from pipeline.experiments import export
 
-    written, warnings_, source = export_run.export_run(run, stage, csv)
+    written, warnings_, source = export.export_run(run, stage, csv)
     for warning in warnings_:
         typer.echo(f"lamic: warning: {warning}", err=True)
     typer.echo(f"wrote {len(written) - 2} CSV files, {export.INDEX} and {export.README} to {csv}/ from {source}")
@@ -508,15 +508,15 @@ def sweep_command(
     computed once, through the stage cache in runs/.cache/. A failing variant is reported and
     the others go on; the sweep exits 1 if any failed. Writes reports/<sweep>/summary.csv and
     summary.html: one row per variant, its swept values and its metrics."""
-    from pipeline.experiments import sweeping
+    from pipeline.experiments import sweep_command as command
 
-    plan = sweeping.plan_for(file, config, grid or [], zip_ or [], seeds, name, list(set_ or []), until)
+    plan = command.plan_for(file, config, grid or [], zip_ or [], seeds, name, list(set_ or []), until)
     root = Path(".")
     if dry_run:
-        for line in sweeping.dry_run(plan, root):
+        for line in command.dry_run(plan, root):
             typer.echo(line)
         return
-    failed, total = sweeping.run(plan, root, scheduler=scheduler, workers=workers, say=None if quiet else typer.echo)
+    failed, total = command.run(plan, root, scheduler=scheduler, workers=workers, say=None if quiet else typer.echo)
     for variant, record in failed:
         typer.echo(f"lamic: variant {variant.run} failed: {one_line(record['error'])}", err=True)
     if failed:

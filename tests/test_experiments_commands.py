@@ -1,5 +1,5 @@
-"""The commands' work below the CLI (pipeline.experiments: imports, export_run, baseline's seeds,
-sweeping, messages), called as plain functions, without typer. tests/test_clean.py and
+"""The commands' work below the CLI (pipeline.experiments: imports, export, baseline's seeds,
+sweep_command, messages), called as plain functions, without typer. tests/test_clean.py and
 tests/test_contracts_runner.py do the same for clean, completion, pipeline_run and status."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import shutil
 import pytest
 
 from pipeline.errors import LamicError
-from pipeline.experiments import baseline, export_run, imports, messages, sweeping
+from pipeline.experiments import baseline, export, imports, messages, sweep_command
 from pipeline.experiments.sweep import Variant
 from tests.conftest import REPO
 
@@ -69,11 +69,11 @@ def test_export_run_refuses_a_run_or_artifact_that_is_not_there_and_writes_nothi
     (tmp_path / "runs" / "toy" / "scan.h5").write_bytes(b"x")
     runs = tmp_path / "runs"
     with pytest.raises(LamicError, match=rf"^{runs / 'gone'}: no such run folder; runs/ holds toy$"):
-        export_run.export_run("gone", "demos", tmp_path / "csv", tmp_path)
+        export.export_run("gone", "demos", tmp_path / "csv", tmp_path)
     with pytest.raises(LamicError, match=r"^run '\.\.': not a run name"):
-        export_run.export_run("..", "demos", tmp_path / "csv", tmp_path)
+        export.export_run("..", "demos", tmp_path / "csv", tmp_path)
     with pytest.raises(LamicError) as err:
-        export_run.export_run("toy", "fit", tmp_path / "csv", tmp_path)
+        export.export_run("toy", "fit", tmp_path / "csv", tmp_path)
     assert str(err.value) == (f"{runs / 'toy' / 'gmm.h5'}: missing, so stage fit has no artifact in run toy to export; "
                               "its stages with one: demos, scan")  # in pipeline order
     assert not (tmp_path / "csv").exists()
@@ -85,20 +85,20 @@ def _variant(run: str = "v") -> Variant:
 
 def test_a_sweep_s_progress_line_says_what_a_variant_did_and_what_is_left():
     done = {"computed": ["demos", "fit"], "reused": ["fuse"], "fresh": [], "error": None, "seconds": 3.25}
-    assert sweeping.progress_line(_variant(), done, 3, 12, 125.4) == "[ 3/12] s/v: computed demos, fit; reused fuse (3.2 s, ETA 2 min 05 s)"
+    assert sweep_command.progress_line(_variant(), done, 3, 12, 125.4) == "[ 3/12] s/v: computed demos, fit; reused fuse (3.2 s, ETA 2 min 05 s)"
     fresh = {"computed": [], "reused": [], "fresh": ["demos"], "error": None, "seconds": 0.04}
-    assert sweeping.progress_line(_variant(), fresh, 12, 12, 0.0) == "[12/12] s/v: fresh, nothing to do (0.0 s)"
+    assert sweep_command.progress_line(_variant(), fresh, 12, 12, 0.0) == "[12/12] s/v: fresh, nothing to do (0.0 s)"
     failed = {"computed": [], "reused": [], "fresh": [], "error": "bad\nvalue " + "x" * 300, "seconds": 1.0}
-    line = sweeping.progress_line(_variant(), failed, 1, 2, 42.0)
+    line = sweep_command.progress_line(_variant(), failed, 1, 2, 42.0)
     assert line.startswith("[1/2] s/v: FAILED: bad\\nvalue xxx") and line.endswith("… (1.0 s, ETA 42 s)") and "\n" not in line
-    assert sweeping.duration(59.6) == "1 min 00 s" and sweeping.duration(7) == "7 s"
+    assert sweep_command.duration(59.6) == "1 min 00 s" and sweep_command.duration(7) == "7 s"
 
 
 def test_a_sweep_is_a_file_or_options_never_both_nor_neither(tmp_path):
     config = REPO / "configs" / "toy.yaml"
     with pytest.raises(LamicError, match=r"^give a sweep file, or --config with --grid/--zip/--seeds, not both$"):
-        sweeping.plan_for(tmp_path / "s.yaml", None, [], [], "0-1", None, [], None)
+        sweep_command.plan_for(tmp_path / "s.yaml", None, [], [], "0-1", None, [], None)
     with pytest.raises(LamicError, match=r"^give a sweep file \(lamic sweep configs/sweeps/obstacles.yaml\), or --config"):
-        sweeping.plan_for(None, None, [], [], None, None, [], None)
-    plan = sweeping.plan_for(None, config, [], [], "0-1", None, ["run.name=mine"], "evaluate")
+        sweep_command.plan_for(None, None, [], [], None, None, [], None)
+    plan = sweep_command.plan_for(None, config, [], [], "0-1", None, ["run.name=mine"], "evaluate")
     assert (plan.name, plan.seeds, plan.sets, plan.until) == ("mine-sweep", (0, 1), ("run.name=mine",), "evaluate")

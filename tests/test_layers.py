@@ -162,7 +162,7 @@ GRAPH = imports(REPO)
 
 def test_the_graph_is_read_lazy_and_type_checking_imports_included():
     # a lazy import inside a function and a TYPE_CHECKING import are both seen
-    assert "pipeline.experiments.runner" in GRAPH["cli.main"]
+    assert "pipeline.experiments.pipeline_run" in GRAPH["cli.main"]
     assert "pipeline.config" in GRAPH["pipeline.stages.base"]
     # and the checker would see a back edge, with a message naming it
     planted = {**GRAPH, "pipeline.core.dmp": GRAPH["pipeline.core.dmp"] | {"pipeline.stages.base"}}
@@ -199,7 +199,10 @@ def test_the_store_knows_no_stage_and_the_cli_reads_no_hdf5():
                                                              "pipeline.userfile", "pipeline.store")}, module
         if room(module) == "cli":
             assert not {t for t in targets if room(t) == "pipeline.store"}, module
-            assert "h5py" not in modules(REPO)[module].read_text(), module
+            tree = ast.parse(modules(REPO)[module].read_text())
+            named = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
+            named |= {(node.module or "").split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+            assert "h5py" not in named, module
 
 
 def summary(root: Path) -> str:
