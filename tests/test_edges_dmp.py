@@ -1,8 +1,11 @@
 """Edge regimes of core.dmp: a rollout past tau against the spring-damper's closed forms, the
 integration scheme against an independent re-derivation, the fit's target on a demonstration whose
-derivatives are exact, the basis, the damped inverse between 0 and its damping, and tanh bounds."""
+derivatives are exact, the basis, the damped inverse between 0 and its damping, tanh bounds, and
+rollouts whose arithmetic overflows (lamic's DivergenceError at its step, never numpy's warning)."""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import pytest
@@ -197,3 +200,69 @@ def test_tanh_bounds_hold_where_tanh_saturates(lower, upper):
     np.testing.assert_array_equal(slope, bounds.derivative(np.array([0.3])))
     assert bounds.half_range[0] == pytest.approx(0.5 * (upper - lower), rel=1e-9)
     assert bounds.to_bounded(np.array([0.0]))[0] == bounds.centre[0] == 0.5 * (upper + lower)
+
+
+def diverges(run) -> dmp.DivergenceError:
+    """The DivergenceError ``run()`` raises, every RuntimeWarning made an error: none may come first."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(dmp.DivergenceError) as err:
+            run()
+    return err.value
+
+
+def constant(p):
+    """A constant coupling term p for one row."""
+    return lambda t, q, qd: np.tile(p, (1, 1))
+
+
+BOX = dmp.TanhBounds(np.array([-0.5, -0.5]), np.array([0.5, 0.5]))  # D = 0.5 (1 - tanh^2) <= 0.5
+# Each step's arithmetic past the float range: (model, rollout keywords, step, reason). The step is
+# where lamic sees the inf or NaN, in the order of core.dmp.rollout: the state at step k, then the
+# coupling term, then the update, whose overflow is the next step's non-finite state.
+OVERFLOWS = {
+    # x1 ~ 1e296 after one step, so Kp x1 overflows at step 1: v2 is not finite
+    "Kp xi (Kp = 1e300)": (spring([0.3, -1.2], [0.5, 2.0], [1.0, 0.5], kp=1e300), {}, 2, "the state is not finite"),
+    # tau Kv xi' = 2e308 at step 0
+    "tau Kv xi' (Kv = 1e308)": (spring([0.3, -1.2], [0.5, 2.0], [1.0, 0.5], kv=1e308), {}, 1, "the state is not finite"),
+    # Kp g = 3e308 in the forcing, before the first step
+    "Kp g (Kp = 1.5e308, g = 2)": (spring([0.3, 0.0], [0.0, 0.0], [2.0, 0.0], kp=1.5e308), {}, 1, "the state is not finite"),
+    # D^+ p = 2 p with p = 1e308, a finite coupling term
+    "D^+ p (p = 1e308)": (
+        spring([0.0, 0.0], [0.0, 0.0], [0.0, 0.0]),
+        dict(bounds=BOX, coupling=constant([1e308, 0.0])),
+        1,
+        "the state is not finite",
+    ),
+    # xi = 40 saturates tanh to exactly 1: D = 0, and damping^2 = 1e-600 underflows to 0, so
+    # D^+ = D / (D^2 + damping^2) is 0 / 0, even under a zero coupling term
+    "D / (D^2 + damping^2) = 0 / 0 (damping = 1e-300)": (
+        spring([40.0, 0.0], [0.0, 0.0], [40.0, 0.0]),
+        dict(bounds=BOX, coupling=constant([0.0, 0.0]), damping=1e-300),
+        1,
+        "the state is not finite",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", OVERFLOWS)
+def test_an_overflow_in_a_step_is_a_divergence_error_naming_its_step_not_a_warning(case):
+    model, keywords, step, reason = OVERFLOWS[case]
+    error = diverges(lambda: dmp.rollout(model, dt=0.01, n_steps=50, **keywords))
+    assert (error.step, error.reason) == (step, reason)
+    assert str(error) == f"step {step} (t = {step * 0.01:.4g} s): {reason}"
+
+
+def test_a_fit_whose_target_overflows_warns_nothing_and_its_rollout_diverges_at_step_1():
+    # Kp (g - y) ~ 1e308 over the demonstration: Phi^T F overflows, the weights are not finite, and
+    # the rollout every stage runs next reports it; numpy's "overflow in matmul" would come first
+    t = np.linspace(0.0, 0.2, 201)
+    s = t / 0.2
+    y = (s**3 * (10 - 15 * s + 6 * s**2))[:, None] * np.array([1.0, 0.3])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        model = dmp.fit(t, y, n_basis=30, alpha=4.0, kp=1e308, kv=40.0, ridge=1e-8)
+    assert not np.isfinite(model.weights).all()
+    error = diverges(lambda: dmp.rollout(model, dt=1e-3, n_steps=200))
+    assert (error.step, error.reason) == (1, "the state is not finite")
+

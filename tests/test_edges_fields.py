@@ -1,16 +1,19 @@
 """Edge regimes of core.fields: Fajen (12)-(14) with the obstacle almost dead ahead and almost dead
 behind, around and across the _PARALLEL threshold, against a closed form evaluated in exact
 rational arithmetic; batched parameters and a mixed cut-off batch; Khatib's closed form at its
-boundaries."""
+boundaries; both fields past the float range in the toy's rollouts (lamic's DivergenceError at its
+step, never numpy's warning)."""
 
 from __future__ import annotations
 
+import warnings
 from fractions import Fraction
 
 import numpy as np
 import pytest
 
-from pipeline.core import fields
+from pipeline.core import dmp, fields
+from pipeline.core.demos import toy_path
 from pipeline.core.fields import fajen, khatib
 
 EPS = np.finfo(float).eps
@@ -182,3 +185,76 @@ def test_khatib_closed_form_inside_on_and_beyond_rho0():
     xs = np.stack([o + 0.05 * direction, o + 0.05 * direction])
     both = khatib(xs, np.stack([o, o]), np.array([eta, 2 * eta]), rho0)
     np.testing.assert_allclose(both[1], 2 * both[0], rtol=1e-15)
+
+
+def toy_rollout(coupling, *, bump: float = 0.05, box: bool = True) -> dmp.Rollout:
+    """The rollout train-cdmp runs on configs/toy.yaml (its DMP, step and 1 m divergence box), under
+    ``coupling``, every RuntimeWarning made an error: none may come before lamic's own."""
+    t, x = toy_path([0.0, 0.0], [1.0, 0.0], bump, 0.2, 201)
+    model = dmp.fit(t, x, n_basis=30, alpha=4.0, kp=400.0, kv=40.0, ridge=1e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        return dmp.rollout(model, dt=1e-3, n_steps=200, coupling=coupling,
+                           box=(x.min(axis=0) - 1.0, x.max(axis=0) + 1.0) if box else None)  # fmt: skip
+
+
+TOY_OBSTACLE = np.array([0.3, 0.0])
+BETA = 20 / np.pi
+# A field past the float range, (coupling, rollout keywords, step, reason) in the toy's rollouts
+FIELD_OVERFLOWS = {
+    # 1e308 phi overflows from the first step
+    "Fajen gamma phi (gamma = 1e308)": (
+        lambda t, q, qd: fajen(q, qd, TOY_OBSTACLE, 1e308, BETA), {}, 0, "the coupling term is not finite"),
+    # the obstacle comes ahead at step 3, where |a x xd| is small: gamma phi exp(-beta phi) / |a x xd|
+    # overflows (at gamma = 5e306 it does not, and the state leaves the box at step 4)
+    "Fajen / |a x xd| (gamma = 1e307, cut-off)": (
+        lambda t, q, qd: fajen(q, qd, TOY_OBSTACLE, 1e307, BETA, cutoff=True), {}, 3, "the coupling term is not finite"),
+    # no box: the state, flung past 1e284 m at step 1, overflows a . xd inside the field
+    "Fajen of a diverged state (gamma = 1e300, no box)": (
+        lambda t, q, qd: fajen(q, qd, TOY_OBSTACLE, 1e300, BETA), dict(box=False), 1, "the coupling term is not finite"),
+    # the path enters rho0 at step 59, where eta (1/rho - 1/rho0) / rho^3 overflows
+    "Khatib eta / rho^3 (eta = 1e307)": (
+        lambda t, q, qd: khatib(q, TOY_OBSTACLE, 1e307, 0.15), {}, 59, "the coupling term is not finite"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", FIELD_OVERFLOWS)
+def test_a_field_past_the_float_range_is_a_divergence_error_at_its_step_not_a_warning(case):
+    coupling, keywords, step, reason = FIELD_OVERFLOWS[case]
+    with pytest.raises(dmp.DivergenceError) as err:
+        toy_rollout(coupling, **keywords)
+    assert (err.value.step, err.value.reason) == (step, reason)
+
+
+@pytest.mark.parametrize(
+    ("coupling", "bump"),
+    [
+        # the path stays beyond rho0: eta (1/rho - 1/rho0) / rho^3 overflows only where it is not used
+        (lambda t, q, qd: khatib(q, np.array([0.3, 1.0]), 1e308, 0.15), 0.05),
+        # a straight path aimed at the obstacle (r = 0): gamma phi overflows only where it is not used
+        (lambda t, q, qd: fajen(q, qd, TOY_OBSTACLE, 1e308, BETA), 0.0),
+    ],
+    ids=["Khatib eta = 1e308 beyond rho0", "Fajen gamma = 1e308 with r = 0"],
+)
+def test_an_overflow_in_a_discarded_branch_is_no_divergence_and_no_warning(coupling, bump):
+    # the field is exactly 0 there, so the rollout is the unforced one, bit for bit
+    out = toy_rollout(coupling, bump=bump)
+    np.testing.assert_array_equal(out.coupling, 0.0)
+    np.testing.assert_array_equal(out.q, toy_rollout(None, bump=bump).q)
+
+
+def test_fajen_under_the_cutoff_gives_a_row_behind_zero_whatever_the_other_rows_and_its_speed():
+    # row 1 moves at 1e200 m/s away from its obstacle: |xd|^2 overflows in its unused direction, and
+    # 0 * inf made it NaN beside a row ahead (row 0) but 0 alone; it is 0 either way, as in
+    # core.rollout_kernel, which sees one row at a time. (Inside a rollout, which silences numpy.)
+    x = np.zeros((2, 3))
+    xd = np.array([[1.0, 0.0, 0.0], [-1e200, 0.0, 0.0]])
+    o = np.array([[1.0, 0.2, 0.0], [1.0, 0.2, 0.0]])
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        both = fajen(x, xd, o, 500.0, 2.0, cutoff=True)
+        alone = fajen(x[1], xd[1], o[1], 500.0, 2.0, cutoff=True)
+        ahead = fajen(x[0], xd[0], o[0], 500.0, 2.0, cutoff=True)
+    np.testing.assert_array_equal(both[1], 0.0)
+    np.testing.assert_array_equal(alone, 0.0)
+    np.testing.assert_array_equal(both[0], ahead)
+    assert np.linalg.norm(ahead) > 1.0

@@ -20,10 +20,13 @@ field (a few seeded draws: the kernel rounds at every step too).
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
+
 import numpy as np
 import pytest
 
-from pipeline.core import dmp, fields
+from pipeline.core import dmp, fields, rollout_kernel
 from pipeline.core.cdmp import avoidance_rollouts, fajen_rollouts
 from pipeline.core.chain import fk_jacobian as chain_fk_jacobian
 from pipeline.core.demos import synthetic_joint_demos
@@ -219,3 +222,91 @@ def test_a_field_diverging_after_idle_steps_is_an_error_at_the_same_later_step_o
     assert numpy_error.value.step > 0
     assert numpy_error.value.reason == "the coupling term is not finite"
     assert (compiled_error.value.step, compiled_error.value.reason) == (numpy_error.value.step, numpy_error.value.reason)
+
+
+def diverges(run) -> dmp.DivergenceError:
+    """The DivergenceError ``run()`` raises, every RuntimeWarning made an error: none may come first."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(dmp.DivergenceError) as err:
+            run()
+    return err.value
+
+
+STATE, COUPLING = "the state is not finite", "the coupling term is not finite"
+# Arithmetic past the float range in the arm's rollouts, in row 1 of three (gamma) or in all (the
+# model, the damping): (cut-off, change, (step, reason)). Each gamma lies at least a factor 1.4 inside
+# the range of gamma that fails at its step (measured), so no rounding of either path moves it.
+OVERFLOWS = {
+    # the kick builds up until pull - kp xi - tau kv xi' overflows (numpy's "overflow in subtract")
+    "gamma = 1e300: the state overflows in the step": (False, dict(gamma=1e300), (14, STATE)),
+    "gamma = 1e307: gamma phi exp(-beta phi) / |a x xd| overflows": (False, dict(gamma=1e307), (0, COUPLING)),
+    "gamma = 1e307 under the cut-off": (True, dict(gamma=1e307), (2, COUPLING)),
+    "kp = 1e300: kp xi overflows": (False, dict(kp=1e300), (2, STATE)),
+    # before the first step, in the forcing (the kernel's too, computed once in Rollouts)
+    "kp = 1.5e308: kp g overflows": (False, dict(kp=1.5e308), (1, STATE)),
+    # gamma = 1e6 flings a joint to tanh = +-1 exactly (xi ~ 6e4 at step 2), and damping^2 underflows:
+    # D / (D^2 + damping^2) is 0 / 0, which the kernel raised as a ZeroDivisionError
+    "damping = 1e-300 at a saturated joint: 0 / 0": (False, dict(gamma=1e6, damping=1e-300), (3, STATE)),
+    # |xd|^2 overflows in the field, whose gain is then 0 (inactive) and its direction not finite: the
+    # kernel took the row as idle and found the state one step later
+    "start velocity + 1e200: |xd|^2 overflows in the field": (False, dict(start_velocity=1e200), (0, COUPLING)),
+}
+
+
+def overflowing(icub, cutoff, gamma=None, kp=None, damping=None, start_velocity=None) -> Rows:
+    """Three of the rows, changed as an OVERFLOWS case says."""
+    rows = Rows(icub, cutoff=cutoff, count=3, n_steps=20)
+    if gamma is not None:
+        rows.log_gamma[1] = np.log(gamma)
+    if kp is not None:
+        rows.model = dataclasses.replace(rows.model, kp=kp)
+    if start_velocity is not None:
+        rows.model = dataclasses.replace(rows.model, start_velocity=rows.model.start_velocity + start_velocity)
+    if damping is not None:
+        rows.common = {**rows.common, "damping": damping}
+    rows.numpy = fajen_rollouts(rows.model, rows.bounds, icub.fk_jacobian_batch, None, cutoff=cutoff, **rows.common)
+    return rows
+
+
+@pytest.mark.parametrize("case", OVERFLOWS)
+def test_an_overflow_is_lamics_error_at_the_same_step_on_both_paths_and_no_warning(icub, case):
+    cutoff, change, expected = OVERFLOWS[case]
+    rows = overflowing(icub, cutoff, **change)
+    numpy_error = diverges(lambda: rows.run(rows.numpy))
+    compiled_error = diverges(rows.compiled)  # Rollouts is built inside: its forcing is checked too
+    assert (numpy_error.step, numpy_error.reason) == expected
+    assert (compiled_error.step, compiled_error.reason) == expected
+    assert str(compiled_error) == str(numpy_error)
+
+
+def test_the_numpy_path_under_khatib_past_the_float_range_is_lamics_error_at_its_step(icub):
+    # eta (1/rho - 1/rho0) / rho^3 overflows where the hand enters rho0 = 0.5 m, at the start
+    rows = Rows(icub, cutoff=False, count=1, n_steps=20)
+    _, x, _ = rows.run(rows.numpy)
+    obstacle = x[0, 5] + np.array([0.0, 0.0, 0.05])
+    field = lambda x, xd: fields.khatib(x, obstacle, 1e307, 0.5)  # noqa: E731
+    error = diverges(lambda: avoidance_rollouts(rows.model, rows.bounds, icub.fk_jacobian_batch, field, batch=1, **rows.common))
+    assert (error.step, error.reason) == (0, COUPLING)
+
+
+def test_at_a_tie_between_rows_both_paths_report_the_state(icub, monkeypatch):
+    # core.dmp.rollout checks every row's state before any row's coupling: when row 0's coupling and
+    # row 1's state stop being finite at the same step it reports the state, and so must the kernel
+    rows = Rows(icub, cutoff=False, count=2, n_steps=20)
+
+    def coupling(t, q, qd):  # row 1: a finite 1e308 at step 4, kp xi overflows at 5; row 0: inf at 6
+        p = np.zeros((2, 7))
+        p[1] = 1e308 if round(t / 0.04) == 4 else 0.0
+        p[0] = np.inf if round(t / 0.04) == 6 else 0.0
+        return p
+
+    error = diverges(lambda: dmp.rollout(rows.model, dt=0.04, n_steps=20, coupling=coupling, batch=2))
+    assert (error.step, error.reason) == (6, STATE)
+
+    def kernel(*args):  # the same failures, as the kernel writes them: (code, step) per row
+        args[-1][:] = [[rollout_kernel.COUPLING_NOT_FINITE, 6], [rollout_kernel.STATE_NOT_FINITE, 6]]
+
+    monkeypatch.setattr(rollout_kernel, "_rollouts", kernel)
+    error = diverges(rows.compiled)
+    assert (error.step, error.reason) == (6, STATE)

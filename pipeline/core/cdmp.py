@@ -49,6 +49,10 @@ class CartesianCoupling:
     It keeps the end-effector positions and velocities it computed, one entry per integration
     step, so that a rollout's Cartesian path costs no second pass of forward kinematics.
 
+    core.dmp.rollout calls it under its np.errstate: an overflow in J qd, the field or the
+    pseudo-inverse makes the term inf or NaN without a RuntimeWarning, and the rollout reports a
+    non-finite coupling term at that step, as core.rollout_kernel does.
+
     Parameters
     ----------
     kinematics : callable

@@ -207,6 +207,7 @@ def fit(
     Returns
     -------
     Dmp
+        Its weights are inf or NaN where the target overflows (kp or kv near the float range).
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -218,14 +219,17 @@ def fit(
         raise ValueError("time must be strictly increasing")
     s = t - t[0]
     tau = float(s[-1])
-    yd = np.gradient(y, s, axis=0, edge_order=2)
-    ydd = np.gradient(yd, s, axis=0, edge_order=2)
-    goal = y[-1]
-    target = tau**2 * ydd - kp * (goal - y) + tau * kv * yd
-    centres, widths = basis(n_basis, alpha)
-    features = forcing_features(phase(s, tau, alpha), centres, widths)
-    gram = features.T @ features + ridge * np.eye(n_basis)
-    weights = np.linalg.solve(gram, features.T @ target).T
+    # A target beyond the float range (kp or kv near 1e308) gives non-finite weights, silently: the
+    # rollout every stage runs next reports them as a DivergenceError at step 1, not numpy's warning.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        yd = np.gradient(y, s, axis=0, edge_order=2)
+        ydd = np.gradient(yd, s, axis=0, edge_order=2)
+        goal = y[-1]
+        target = tau**2 * ydd - kp * (goal - y) + tau * kv * yd
+        centres, widths = basis(n_basis, alpha)
+        features = forcing_features(phase(s, tau, alpha), centres, widths)
+        gram = features.T @ features + ridge * np.eye(n_basis)
+        weights = np.linalg.solve(gram, features.T @ target).T
     return Dmp(
         weights=weights,
         start=y[0].copy(),
@@ -313,10 +317,24 @@ def rollout(
     Raises
     ------
     DivergenceError
-        On the first non-finite value or step outside ``box``.
+        On the first non-finite value or step outside ``box``. An overflow or invalid operation
+        anywhere in a step (the spring, the damped inverse, the coupling term and the field inside
+        it) raises no numpy RuntimeWarning: it makes the coupling term or the next state non-finite,
+        reported here at that step, as core.rollout_kernel reports it.
     """
     if dt <= 0 or n_steps < 1:
         raise ValueError(f"need dt > 0 and n_steps >= 1, got dt={dt}, n_steps={n_steps}")
+    # A diverging rollout is an error, never a warning: an overflow or an invalid operation anywhere
+    # in the integration (the forcing, a step, the coupling term with the field and the maps inside
+    # it) just becomes inf or NaN, which _check or the coupling check reports as a DivergenceError
+    # naming its step. One context for the whole rollout, not one per step or per field call:
+    # entering one costs about 2 us, a tenth of an unforced step. It changes no value.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _rollout(dmp, dt, n_steps, coupling, bounds, damping, box, batch)
+
+
+def _rollout(dmp, dt, n_steps, coupling, bounds, damping, box, batch) -> Rollout:
+    """``rollout`` past its argument check, under its np.errstate."""
     n_dims = dmp.start.shape[0]
     t = np.arange(n_steps + 1) * dt
     omega = phase(t, dmp.tau, dmp.alpha)
@@ -346,9 +364,8 @@ def rollout(
             if not np.isfinite(p).all():
                 raise DivergenceError(k, t[k], "the coupling term is not finite")
             acc = acc + (p if bounds is None else damped_inverse(slope, damping) * p)
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is caught by _check
-            v = v + gain * acc
-            x = x + dt * v
+        v = v + gain * acc  # an overflow is caught by _check at the next step
+        x = x + dt * v
     return Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=p_all)
 
 

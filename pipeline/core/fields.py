@@ -5,6 +5,11 @@ Both take positions and velocities in Cartesian space, vectorised over any leadi
 and parameters that are scalars or broadcast against the leading dimensions. Positions are
 in m, velocities in m/s; the result is the coupling term p of (23), shape (..., d). p enters (23)
 beside tau^2 xi'', so it carries the coordinate's unit (m): gamma is then in s and eta in m^4.
+
+Past the float range (a huge gamma or eta, or a diverged state) p comes out inf or NaN. Numpy's
+floating-point warnings are silenced not here but by the caller, core.dmp.rollout, once for its
+whole integration (an np.errstate per call would cost 5-10 % of a field evaluation); it reports the
+non-finite coupling term as a DivergenceError at its step, as core.rollout_kernel does.
 """
 
 from __future__ import annotations
@@ -87,7 +92,13 @@ def fajen(
     across = np.sqrt(np.where(active, across2, 1.0))
     phi = np.arctan2(across, along)
     gain = np.where(active, gamma * phi * np.exp(-beta * phi) / across, 0.0)
-    return gain[..., None] * (xd * along[..., None] - a * speed2[..., None])
+    p = gain[..., None] * (xd * along[..., None] - a * speed2[..., None])
+    if cutoff and not np.isfinite(p).all():
+        # a row behind the motion is exactly 0, as it is when no row is ahead (the return above),
+        # also where its unused direction overflowed (0 * inf is NaN): a row's field must not depend
+        # on the other rows (core.rollout_kernel sees one row at a time)
+        p = np.where((along > 0)[..., None], p, 0.0)
+    return p
 
 
 def _cross_norm2(a: np.ndarray, xd: np.ndarray) -> np.ndarray:

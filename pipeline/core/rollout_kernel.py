@@ -114,7 +114,14 @@ def _fajen(x, xd, o, gamma, beta, cutoff, out):
     if cutoff:
         active = active and along > 0.0
     if not active:
-        out[0] = out[1] = out[2] = 0.0
+        if cutoff and not along > 0.0:  # behind the motion: exactly 0, as in numpy
+            out[0] = out[1] = out[2] = 0.0
+        else:
+            # numpy's gain of 0 times the direction, as +0: NaN where the direction overflowed
+            # (|xd| beyond ~1e154 m/s), a non-finite coupling term on both paths
+            out[0] = abs(0.0 * (xd[0] * along - a0 * speed2))
+            out[1] = abs(0.0 * (xd[1] * along - a1 * speed2))
+            out[2] = abs(0.0 * (xd[2] * along - a2 * speed2))
         return
     across = math.sqrt(across2)
     phi = math.atan2(across, along)
@@ -222,7 +229,11 @@ def _rollouts(
                 break
             for j in range(n):
                 acc = pull[k, j] - kp * s[j] - drag * v[j]
-                acc = acc + slope[j] / (slope[j] * slope[j] + damping * damping) * p_q[j]
+                # at a saturated joint (tanh = +-1, slope 0) with a damping whose square underflows
+                # the damped inverse is 0 / 0: NaN as in numpy, a non-finite state at the next step on
+                # both paths, not numba's ZeroDivisionError (error_model="numpy" slowed the kernel)
+                den = slope[j] * slope[j] + damping * damping
+                acc = acc + (slope[j] / den if den != 0.0 else math.nan) * p_q[j]
                 v[j] = v[j] + gain * acc
                 s[j] = s[j] + dt * v[j]
 
@@ -250,9 +261,11 @@ class Rollouts:
         self.model, self.bounds, self.chain = model, bounds, chain
         self.cutoff, self.dt, self.damping, self.pinv_damping = bool(cutoff), dt, damping, pinv_damping
         self.t = np.arange(n_steps + 1) * dt
-        omega = dmp_core.phase(self.t, model.tau, model.alpha)
-        forcing = dmp_core.forcing_features(omega, model.centres, model.widths) @ model.weights.T
-        self.pull = np.ascontiguousarray(model.kp * model.goal + forcing)  # as in core.dmp.rollout
+        # as in core.dmp.rollout, also its errstate: an overflow here is a non-finite state at step 1
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            omega = dmp_core.phase(self.t, model.tau, model.alpha)
+            forcing = dmp_core.forcing_features(omega, model.centres, model.widths) @ model.weights.T
+            self.pull = np.ascontiguousarray(model.kp * model.goal + forcing)
 
     def __call__(self, obstacles: np.ndarray, gamma: np.ndarray, beta: np.ndarray):
         """Row b sees obstacle b (B, 3) m with gamma[b] (s) and beta[b] (1/rad), each (B,).
@@ -285,7 +298,9 @@ class Rollouts:
         )  # fmt: skip
         failed = np.flatnonzero(failure[:, 0] != OK)
         if failed.size:
-            first = failed[np.argmin(failure[failed, 1])]
+            # the earliest step and, at a tie between rows, the state: core.dmp.rollout checks every
+            # row's state before any row's coupling (STATE_NOT_FINITE < COUPLING_NOT_FINITE)
+            first = failed[np.lexsort((failure[failed, 0], failure[failed, 1]))[0]]
             step = int(failure[first, 1])
             raise dmp_core.DivergenceError(step, float(t[step]), _REASONS[int(failure[first, 0])])
         return dmp_core.Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=coupling), x, xd
