@@ -32,6 +32,10 @@ TOYS = ("toy", "toy_straight")
 ARM = "icub_transport"
 SEEDS = range(5)
 # provenance (not content), and the code and the inputs' content hashes, which name code files
+PROVENANCE_FILES = {"report.md", "report.html"}
+# attributes a change added on purpose (issue 21: the median run stored once), hashed with and
+# without them, so that the rest of the artifact can be shown unchanged
+ADDED = {"crkr.h5": frozenset({"median_run"})}
 NOT_RESULT = {"created_utc", "lamic_version", "seed", "complete", "content_sha256", "run", "code", "inputs"}
 
 
@@ -49,13 +53,15 @@ def _make_runs(work: Path) -> None:
     _lamic(work, "-c", f"configs/{ARM}.yaml")
 
 
-def result_hash(f: h5py.File) -> str:
+def result_hash(f: h5py.File, also_leave_out: frozenset = frozenset()) -> str:
     """sha256 over an artifact's datasets (name, dtype, shape, unit, bytes) and the attributes that
     say what was computed, leaving out the code it ran and the content hashes of its inputs (which
     record their code): what a move of code must leave unchanged. Written independently of the
-    store, so it reads the old code's files and the new code's alike."""
+    store, so it reads the old code's files and the new code's alike. A report.h5's ``files``
+    names the sha256 of report.md, whose provenance block differs between checkouts, so its
+    result hash differs too; its figures and tables are compared one by one instead."""
     digest = hashlib.sha256()
-    for key in sorted(set(f.attrs) - NOT_RESULT):
+    for key in sorted(set(f.attrs) - NOT_RESULT - also_leave_out):
         value = f.attrs[key]
         value = value.decode() if isinstance(value, bytes) else value
         digest.update(f"attr:{key}={value!r}\n".encode())
@@ -75,6 +81,13 @@ def _collect(work: Path) -> dict[str, str]:
         with h5py.File(h5, "r") as f:
             out[f"{h5.parent.name}/{h5.name}"] = str(f.attrs["content_sha256"])
             out[f"{h5.parent.name}/{h5.name} result"] = result_hash(f)
+            if h5.name in ADDED:
+                out[f"{h5.parent.name}/{h5.name} result less {', '.join(sorted(ADDED[h5.name]))}"] = result_hash(f, ADDED[h5.name])
+            # a report's files: every figure and table by its sha256; report.md and report.html
+            # also carry the provenance block (commit, date), so they differ between checkouts
+            for name, digest in sorted(json.loads(f.attrs.get("files", "{}")).items()):
+                if name not in PROVENANCE_FILES:
+                    out[f"{h5.parent.name}/{name}"] = digest
     for metrics in sorted((work / "reports").glob("*/metrics.json")):
         out[f"{metrics.parent.name}/metrics.json"] = hashlib.sha256(metrics.read_bytes()).hexdigest()
     return out
