@@ -117,7 +117,7 @@ sensitivity: $(STAMP)
 				--set run.seed=$$seed --set run.name=sens_$${name}_s$$seed $$args; \
 		done; \
 	done
-	$(BIN)/python -m pipeline.report.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > reports/sensitivity.md
+	$(BIN)/python -m pipeline.experiments.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > reports/sensitivity.md
 	@echo "written: reports/sensitivity.md"
 
 # Mutation testing (never part of CI; about 30 min on 2 cores): mutmut mutates pipeline/core/,

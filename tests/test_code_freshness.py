@@ -87,7 +87,7 @@ def test_each_arm_stage_runs_the_code_it_imports():
     assert "pipeline/core/rollout_kernel.py" in code["learn-hyper"]  # imported inside a function
     assert "pipeline/core/gmm.py" in code["fit"] & code["fuse"]
     assert "pipeline/core/fields.py" not in code["fit"] | code["demos"]
-    only_report = {f for f in code["report"] if f.startswith("pipeline/report/")} - {"pipeline/report/__init__.py", "pipeline/report/paper.py"}
+    only_report = {f for f in code["report"] if f.startswith("pipeline/report/")} - {"pipeline/report/__init__.py"}
     assert only_report and not any(only_report & files for name, files in code.items() if name != "report")
     # a module imported only for type checking is not run
     assert all("pipeline/config/__init__.py" in files for files in code.values())

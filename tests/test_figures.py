@@ -14,7 +14,7 @@ import pytest  # noqa: E402
 from pipeline import verdicts  # noqa: E402
 from pipeline.core.metrics import min_distance  # noqa: E402
 from pipeline.report import arm, mic  # noqa: E402
-from pipeline.report.paper import field_parameters  # noqa: E402
+from pipeline.paper import field_parameters  # noqa: E402
 from pipeline.stages.arm import report as report_arm  # noqa: E402
 
 

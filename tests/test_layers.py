@@ -26,8 +26,8 @@ PACKAGES = ("pipeline", "cli")
 # The floors, bottom first, and the rooms on each (DESIGN.md, "Layers").
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("pipeline", "pipeline.errors", "pipeline.names", "pipeline.userfile", "pipeline.core"),
-    ("pipeline.store", "pipeline.config", "pipeline.verdicts", "pipeline.robots", "pipeline.progress",
-     "pipeline.provenance"),
+    ("pipeline.store", "pipeline.config", "pipeline.verdicts", "pipeline.paper", "pipeline.robots",
+     "pipeline.progress", "pipeline.provenance"),
     ("pipeline.report",),
     ("pipeline.stages",),
     ("pipeline.experiments",),

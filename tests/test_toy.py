@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from pipeline.experiments.compare import read_metrics
-from pipeline.report.paper import TABLE1
-from pipeline.stages.toy.evaluate import together_sentence
+from pipeline.paper import TABLE1
+from pipeline.verdicts.table1 import together_sentence
 from pipeline.verdicts import HEADER, from_json
 from tests.conftest import run_shipped
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.report import toy
-from pipeline.stages.toy.evaluate import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, claim_verdicts, together_sentence
+from pipeline.verdicts.table1 import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, claim_verdicts, together_sentence
 from pipeline.verdicts import FAILS, HOLDS, MAGNITUDE, UNDECIDED
 
 A, AM = "(a) the Procrustes distance prefers Fajen", "(a) the Procrustes distance prefers Fajen, at the paper's magnitude"

@@ -1,58 +1,22 @@
-"""Sensitivity of learn-hyper to its settings: a Markdown summary of many runs' crkr.h5.
+"""Sensitivity of learn-hyper to its settings: the Markdown summary of many runs' results.
 
-Usage::
-
-    python -m pipeline.report.sensitivity 'runs/sens_shipped_s*' 'runs/sens_*_s*' > sensitivity.md
-
-Each argument is a run folder or a glob of them, in order: the first setting named is the
-reference (put the shipped config's runs first). Runs are grouped by *setting*, the run name
-without its ``_s<seed>`` suffix (``sens_ridge0p05_s3`` -> ``sens_ridge0p05``, seed 3). Per
-setting it prints its learn_hyper values that differ from the reference's, the mean ± std over
-seeds (sample std, ddof = 1) of each quantity in QUANTITIES, and on how many seeds each verdict
-row of the stage holds; then each quantity per seed. The greedy d_min columns are the minimum and
-median over a seed's learn-hyper runs (``learn_hyper.runs``) at the paper's obstacle. Pure
-presentation: every number is read from the artifacts, nothing is recomputed or judged here.
+pipeline.experiments.sensitivity reads the runs' crkr.h5 (``make sensitivity``) and hands them
+here as ``Run`` records. Runs are grouped by *setting*, the run name without its ``_s<seed>``
+suffix (``sens_ridge0p05_s3`` -> ``sens_ridge0p05``, seed 3). Per setting the summary gives its
+learn_hyper values that differ from the reference's (the first setting), the mean ± std over seeds
+(sample std, ddof = 1) of each quantity, and on how many seeds each verdict row of the stage
+holds; then each quantity per seed. Pure presentation: every number is handed in, nothing is
+recomputed or judged here.
 """
 
 from __future__ import annotations
 
-import glob
 import json
-import re
-import sys
-from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from pipeline.store import Artifact
-from pipeline.errors import StageOrderError
 from pipeline.verdicts import HOLDS
-
-SEED_SUFFIX = re.compile(r"^(?P<setting>.+)_s(?P<seed>\d+)$")
-
-
-def _attr(name: str) -> Callable[[Artifact], float]:
-    return lambda a: float(a.attrs[name])
-
-
-def _distance(reduce) -> Callable[[Artifact], float]:
-    return lambda a: float(reduce(a.array("greedy/min_distance", (None,))))
-
-
-# (column, how it is read): the quantities compared across settings
-QUANTITIES: tuple[tuple[str, Callable[[Artifact], float]], ...] = (
-    ("gamma", _attr("learned_gamma")),
-    ("beta", _attr("learned_beta")),
-    ("final cost", _attr("final_cost_mean")),
-    ("regret (median)", _attr("regret_median")),
-    ("needy safe, CrKR", _attr("heldout_needy_safe_share")),
-    ("needy safe, fixed", _attr("fixed_needy_safe_share")),
-    ("saturated share", _attr("saturated_share")),
-    ("greedy d_min min (m)", _distance(np.min)),
-    ("greedy d_min median (m)", _distance(np.median)),
-)
 
 
 @dataclass(frozen=True)
@@ -67,7 +31,7 @@ class Run:
     learn : dict
         Its learn_hyper config section.
     values : dict[str, float]
-        QUANTITIES by column.
+        The quantities compared across settings, by column, in the order they are shown.
     verdicts : list[dict]
         The stage's verdict rows (claim, statistic, value, op, threshold, n, verdict).
     """
@@ -77,20 +41,6 @@ class Run:
     learn: dict
     values: dict[str, float]
     verdicts: list[dict]
-
-
-def load(folder: Path) -> Run:
-    """Read ``folder``/crkr.h5 (raises pipeline.errors.StageOrderError if missing or incomplete)."""
-    artifact = Artifact(folder / "crkr.h5", "learn-hyper")
-    match = SEED_SUFFIX.match(folder.name)
-    setting, seed = (match["setting"], int(match["seed"])) if match else (folder.name, int(artifact.attrs["seed"]))
-    return Run(
-        setting=setting,
-        seed=seed,
-        learn=artifact.config["learn_hyper"],
-        values={column: read(artifact) for column, read in QUANTITIES},
-        verdicts=json.loads(artifact.attrs["verdicts"]),
-    )
 
 
 def _number(x: float, digits: int = 4) -> str:
@@ -134,6 +84,7 @@ def summary(runs: list[Run]) -> str:
     for members in groups.values():
         members.sort(key=lambda r: r.seed)
     claims = list(dict.fromkeys(v["claim"] for run in runs for v in run.verdicts))
+    columns = list(runs[0].values)
     changed = _differences(groups)
     overview = []
     for setting, members in groups.items():
@@ -141,57 +92,20 @@ def summary(runs: list[Run]) -> str:
         for claim in claims:
             rows = [v for run in members for v in run.verdicts if v["claim"] == claim]
             held.append(f"{sum(v['verdict'] == HOLDS for v in rows)}/{len(rows)}")
-        means = [_mean_std([run.values[c] for run in members]) for c, _ in QUANTITIES]
+        means = [_mean_std([run.values[c] for run in members]) for c in columns]
         overview.append([setting, changed[setting], str(len(members)), *means, *held])
     verdict_columns = [f"V{i + 1}" for i in range(len(claims))]
     parts = [
         "## learn-hyper sensitivity: mean ± std over seeds",
-        _table(["setting", "learn_hyper", "seeds", *(c for c, _ in QUANTITIES), *verdict_columns], overview),
+        _table(["setting", "learn_hyper", "seeds", *columns, *verdict_columns], overview),
         "Verdicts (seeds on which the row holds / seeds): "
         + "; ".join(f"V{i + 1}: {claim}" for i, claim in enumerate(claims)) + ".",
     ]
     seeds = sorted({run.seed for run in runs})
-    for column, _ in QUANTITIES:
+    for column in columns:
         rows = []
         for setting, members in groups.items():
             by_seed = {run.seed: run.values[column] for run in members}
             rows.append([setting, *(_number(by_seed[s]) if s in by_seed else "" for s in seeds)])
         parts += [f"### {column}, per seed", _table(["setting", *(f"s{s}" for s in seeds)], rows)]
     return "\n\n".join(parts) + "\n"
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Print the summary of the run folders named (or globbed) by ``argv``.
-
-    Parameters
-    ----------
-    argv : list of str, optional
-        Run folders or globs, the reference setting's first; defaults to ``sys.argv[1:]``.
-
-    Returns
-    -------
-    int
-        0, or 2 when no folder holds a complete crkr.h5. Folders without one are skipped with a
-        note on stderr.
-    """
-    argv = sys.argv[1:] if argv is None else argv
-    matched = [Path(p) for pattern in argv for p in (sorted(glob.glob(pattern)) or [pattern])]
-    folders = [p for p in dict.fromkeys(matched) if p.is_dir()]
-    if not folders:
-        print(f"sensitivity: no run folder matches {' '.join(argv) or '(no arguments)'}", file=sys.stderr)
-        return 2
-    runs = []
-    for folder in folders:
-        try:
-            runs.append(load(folder))
-        except StageOrderError as err:  # a run still under way, or one that stopped before learn-hyper
-            print(f"sensitivity: skipped {folder}: {err}", file=sys.stderr)
-    if not runs:
-        print("sensitivity: no complete learn-hyper artifact", file=sys.stderr)
-        return 2
-    sys.stdout.write(summary(runs))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -21,8 +21,8 @@ import pandas as pd  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap, TwoSlopeNorm  # noqa: E402
 from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
-from pipeline.report.paper import TABLE1, field_parameters  # noqa: E402
-from pipeline.stages.toy.evaluate import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, together_sentence  # noqa: E402
+from pipeline.paper import TABLE1, field_parameters  # noqa: E402
+from pipeline.verdicts.table1 import BOTH, BOTH_MAGNITUDE, MAGNITUDE_RATIO, PAPER_RATIO, together_sentence  # noqa: E402
 from pipeline.verdicts import HEADER, HOLDS, Verdict  # noqa: E402
 
 FIELDS = ("khatib", "fajen")

@@ -54,7 +54,7 @@ from pipeline.config import Config
 from pipeline.core import landscape as land
 from pipeline.core import learning
 from pipeline.errors import LamicError
-from pipeline.stages.arm.learning_verdicts import verdict_rows
+from pipeline.verdicts.learning import verdict_rows
 from pipeline.stages.arm.rollout_evaluator import BATCH, UNITS, Evaluator
 from pipeline.stages.base import StageResult
 from pipeline.store import Artifact, Data

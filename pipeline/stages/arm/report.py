@@ -19,7 +19,7 @@ from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel
-from pipeline.report.paper import ARM, field_parameters
+from pipeline.paper import ARM, field_parameters
 from pipeline.stages.base import COMPANION, StageResult
 
 

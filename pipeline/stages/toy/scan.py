@@ -29,7 +29,8 @@ from pipeline.config import Config
 from pipeline.core import demos as demos_core
 from pipeline.core import dmp as dmp_core
 from pipeline.stages.base import StageResult
-from pipeline.stages.toy.evaluate import MAGNITUDE_RATIO, claim_ratios, path_metrics, resample
+from pipeline.stages.toy.evaluate import path_metrics, resample
+from pipeline.verdicts.table1 import MAGNITUDE_RATIO, claim_ratios
 from pipeline.stages.toy.train_cdmp import coupling_for
 
 METRICS = ("rmse", "procrustes", "min_obstacle_distance")

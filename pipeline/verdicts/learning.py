@@ -1,5 +1,5 @@
-"""learn-hyper's claims as verdict rows (pipeline.verdicts.judge, its thresholds REGRET and
-HELDOUT_SAFE). Kept beside the stage while pipeline/verdicts.py is reorganised; its place is there."""
+"""learn-hyper's claims (paper §3.3, §4.2) as verdict rows, judged against the thresholds REGRET and
+HELDOUT_SAFE of pipeline.verdicts."""
 
 from __future__ import annotations
 
