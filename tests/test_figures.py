@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from pipeline import verdicts  # noqa: E402
+from pipeline.core.learning import median_run  # noqa: E402
 from pipeline.core.metrics import min_distance  # noqa: E402
 from pipeline.report import arm, mic  # noqa: E402
 from pipeline.paper import field_parameters  # noqa: E402
@@ -58,7 +59,8 @@ def test_fig7_names_the_median_cost_runs_learned_gamma_beta_not_the_mean():
     k, runs = 5, 3
     x = np.zeros((k, 3))
     crkr = _Stub({"greedy/cost": np.array([3.0, 1.0, 2.0]), "greedy/gamma": np.array([1000.0, 5000.0, 2100.0]),
-                  "greedy/beta": np.array([1.0, 4.0, 1.75]), "greedy/x": np.zeros((runs, k, 3))})
+                  "greedy/beta": np.array([1.0, 4.0, 1.75]), "greedy/x": np.zeros((runs, k, 3))},
+                 {"median_run": median_run(np.array([3.0, 1.0, 2.0]))})  # stored by learn-hyper, read by the report
     cdmp = _Stub({"reference/x": x, "rollouts/none/x": x, "rollouts/fajen/x": x}, {"field": "fajen"},
                  {"train_cdmp": {"fields": {"fajen": {"gamma": 1260.0, "beta": 3.2}}}})
     assert report_arm.median_run(crkr) == 2
