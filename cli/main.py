@@ -4,72 +4,33 @@ what clean removes, export's checks, a sweep) is in pipeline.experiments, which 
 print, or reports its progress through a callback (_printer).
 
 Every user-fixable problem arrives as a LamicError (or as an exception of reading the input, such
-as an OSError naming a file: INPUT_ERRORS) and leaves as one line on stderr with exit status 2,
-with the numerical warnings that preceded it appended to that line rather than printed before it;
-an interrupted command says so and exits 130. See _guarded.
+as an OSError naming a file) and leaves as one line on stderr with exit status 2, with the
+numerical warnings that preceded it appended to that line rather than printed before it; an
+interrupted command says so and exits 130 (cli.guard). The help's layout is cli.help.
 
 Importing this module loads typer, the stage table and pipeline.experiments' light modules
 (completion, layout, messages) only: the runner, the config models (pydantic), numpy and h5py are
 imported by the commands that use them, so that `lamic --help` and `lamic <command> --help` start
 fast (issue 13). tests/test_startup.py holds that line.
 
-Help is click's plain text (rich_markup_mode=None), so a bracket such as "[t, x, xd]" shows as
-written. The command list follows the pipelines (COMMAND_ORDER), a stage's text is labelled with the
-pipelines that have it ("Toy example:", "Arm:"), and every suggested command repeats the user's
-own --config and --set flags (messages.again).
+Every suggested command repeats the user's own --config and --set flags (messages.again).
 """
 
 from __future__ import annotations
 
-import functools
-import os
 import sys
 import time
-import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
 import typer
 
+from cli.guard import guarded
+from cli.help import LABELS, STAGE_NAMES, Group, arrange, pipelines_text, stage_help
 from pipeline.errors import LamicError
 from pipeline.experiments import completion
-from pipeline.experiments.layout import stage_order
-from pipeline.experiments.messages import MAX_ERROR, again, one_line  # noqa: F401  (MAX_ERROR: the limit of an error line)
+from pipeline.experiments.messages import again, one_line
 from pipeline.stages import PIPELINES
-
-LABELS = {"toy": "Toy example", "arm": "Arm"}  # the pipelines as the help names them
-STAGE_NAMES = stage_order()  # every stage once, in pipeline order: the command list, the STAGE choices
-
-
-def _pipelines_text() -> str:
-    return "\n\n".join(f"{LABELS[kind]}: {' -> '.join(s.name for s in stages)}." for kind, stages in PIPELINES.items())
-
-
-def _unbroken_hyphens() -> None:
-    """Have click's help wrapping (typer's vendored click) break lines at spaces only, never after
-    the hyphen of a name such as train-cdmp or learn-hyper. Called as help is formatted; a typer
-    without that module keeps its own wrapping."""
-    try:
-        from typer._click import _textwrap
-    except ImportError:
-        return
-    wrapper = _textwrap.TextWrapper
-    if not getattr(wrapper, "lamic_unbroken", False):
-        class Unbroken(wrapper):
-            lamic_unbroken = True
-
-            def __init__(self, *args, **kwargs):
-                kwargs.setdefault("break_on_hyphens", False)
-                super().__init__(*args, **kwargs)
-
-        _textwrap.TextWrapper = Unbroken
-
-
-class _Group(typer.core.TyperGroup):
-    def format_help(self, ctx, formatter) -> None:
-        _unbroken_hyphens()
-        super().format_help(ctx, formatter)
-
 
 # Help is plain text (rich_markup_mode=None): rich markup would swallow "[t, x, xd]" and the like,
 # and click's formatter needs no rich at all. Completion: `lamic --install-completion`.
@@ -80,14 +41,14 @@ app = typer.Typer(
         "batch experiment runner. Each stage reads its sections of a YAML config and the HDF5 "
         "artifacts of earlier stages in runs/<run>/, and writes its own; reports go to "
         "reports/<run>/. `lamic run` runs every stale stage in order.\n\n"
-        + _pipelines_text()
+        + pipelines_text()
         + "\n\nShell completion: `lamic --install-completion` (bash, zsh, fish), then open a new shell."
     ),
     no_args_is_help=True,
     add_completion=True,
     rich_markup_mode=None,
     pretty_exceptions_enable=False,
-    cls=_Group,
+    cls=Group,
 )
 
 ConfigOption = Annotated[Path, typer.Option("--config", "-c", metavar="FILE", help="Experiment config (YAML).")]
@@ -104,134 +65,6 @@ SetOption = Annotated[
 ForceOption = Annotated[bool, typer.Option("--force", help="Rerun even if the output is fresh, computing it again rather than taking it from the stage cache.")]
 QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors (no progress bar either).")]
 StageName = Literal[STAGE_NAMES]  # type: ignore[valid-type]  (the choices typer checks --until and STAGE against)
-
-
-# Exceptions other than LamicError that come of the input, not of a bug: a file that cannot be read
-# or written, text that is not UTF-8, input nested too deeply to walk, more memory than there is,
-# a number beyond the float range. Each leaves as one line too. Any other exception is a bug and
-# keeps its traceback.
-INPUT_ERRORS = (OSError, UnicodeError, RecursionError, MemoryError, OverflowError, FloatingPointError)
-
-
-class _Warnings:
-    """The warnings a command's code shows, held back until it is known whether it is refused.
-
-    The filters are the caller's, untouched: what Python would have printed is held here (numpy's
-    floating-point errors are RuntimeWarnings under its default np.errstate, shown once per line of
-    code), what the filters ignore stays ignored, and what they turn into an exception (``-W
-    error``, the tests' ``error::RuntimeWarning``) still raises where it arises."""
-
-    def __init__(self):
-        self.held: list[warnings.WarningMessage] = []
-        self.pid = os.getpid()
-        self.outer = warnings.showwarning
-
-    def show(self, message, category, filename, lineno, file=None, line=None):
-        if os.getpid() != self.pid:  # a forked copy (report figures, the HDF5 sandbox) never replays: show it now
-            self.outer(message, category, filename, lineno, file, line)
-        elif len(self.held) < 100:
-            self.held.append(warnings.WarningMessage(message, category, filename, lineno, file, line))
-
-    def replay(self) -> None:
-        """Show the held warnings as they would have been shown, through the caller's hook."""
-        show = getattr(warnings, "_showwarnmsg", None)
-        for msg in self.held:
-            if show is not None:
-                show(msg)
-            else:
-                warnings.showwarning(msg.message, msg.category, msg.filename, msg.lineno, msg.file, msg.line)
-
-    def suffix(self) -> str:
-        """The warnings that matter to a refusal (numerical ones and user warnings), distinct, at
-        most two, shortened: ' (numpy: overflow encountered in exp; +1 more)', or ''."""
-        texts = list(dict.fromkeys(
-            " ".join(str(m.message).split())[:80] for m in self.held
-            if issubclass(m.category, (RuntimeWarning, UserWarning)) and not issubclass(m.category, (DeprecationWarning, FutureWarning))
-        ))
-        if not texts:
-            return ""
-        label = "numpy" if all(" encountered in " in t for t in texts[:2]) else "warnings"
-        more = f"; +{len(texts) - 2} more" if len(texts) > 2 else ""
-        return f" ({label}: {'; '.join(texts[:2])}{more})"
-
-
-def _inputs(kwargs: dict) -> str:
-    """The files a command was given (its Path options and arguments), for a message."""
-    paths = [str(v) for value in kwargs.values() for v in (value if isinstance(value, list) else [value]) if isinstance(v, Path)]
-    return ", ".join(paths) or "the command's input"
-
-
-def _input_error(err: BaseException, command: str, kwargs: dict) -> str:
-    """One line for an INPUT_ERRORS exception: what was being read (or written), and what failed."""
-    if isinstance(err, OSError):
-        names = [str(n) for n in (err.filename, err.filename2) if n is not None]
-        what = err.strerror or str(err) or type(err).__name__
-        return f"{' -> '.join(names)}: {what}" if names else f"{command}: {_inputs(kwargs)}: {type(err).__name__}: {what}"
-    where = ""
-    tb = err.__traceback__
-    while tb is not None and tb.tb_next is not None:
-        tb = tb.tb_next
-    if tb is not None:
-        where = f" at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno}"
-    if isinstance(err, UnicodeDecodeError):
-        return f"{command}: {_inputs(kwargs)}: not UTF-8 text (byte {err.start}: {err.reason}){where}"
-    if isinstance(err, UnicodeError):
-        return f"{command}: {_inputs(kwargs)}: {type(err).__name__}: {err}{where}"
-    if isinstance(err, RecursionError):
-        return f"{command}: {_inputs(kwargs)}: an input is nested too deeply to read{where}"
-    if isinstance(err, MemoryError):
-        return f"{command}: {_inputs(kwargs)}: out of memory: an input asks for more than this machine has{where}"
-    return (f"{command}: the computation left the floating-point range ({type(err).__name__}: {err}){where}; "
-            f"a value in {_inputs(kwargs)} is too large or too small")
-
-
-def _guarded(fn):
-    """Run a command so that a refusal is one stderr line with exit status 2, never a traceback.
-
-    * LamicError: ``lamic: error: <message>``, exit 2.
-    * INPUT_ERRORS (an OSError naming a file, text not UTF-8, RecursionError, MemoryError,
-      OverflowError, FloatingPointError): one line naming the file, or the command's input files,
-      and what failed, exit 2. Any other exception is a bug and keeps its traceback.
-    * Ctrl-C: one line, exit 130.
-
-    Warnings the command's code shows (numpy's RuntimeWarnings for an overflow or an invalid value)
-    are held back meanwhile (_Warnings). A refused command prints only its error line, with the
-    numerical warnings behind it appended in brackets: ``lamic: error: ... (numpy: overflow
-    encountered in exp)``. A command that completes (exit 0, or compare's exit 1) shows them
-    afterwards, as Python would have shown them. The line itself is made one printable line of at
-    most MAX_ERROR characters (messages.one_line). LAMIC_TRACEBACK=1 lets an INPUT_ERRORS exception show
-    its traceback instead, for debugging.
-    """
-
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        with warnings.catch_warnings():
-            held = _Warnings()
-            warnings.showwarning = held.show
-            try:
-                result = fn(*args, **kwargs)
-            except LamicError as err:
-                typer.echo(f"lamic: error: {one_line(str(err))}{held.suffix()}", err=True)
-                raise typer.Exit(2) from None
-            except KeyboardInterrupt:
-                typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
-                raise typer.Exit(130) from None
-            except typer.Exit as stop:
-                if stop.exit_code not in (0, 1):  # refused, its line printed: the warnings go
-                    raise
-                result = stop
-            except INPUT_ERRORS as err:
-                if os.environ.get("LAMIC_TRACEBACK"):
-                    raise
-                line = _input_error(err, fn.__name__.removesuffix("_command").replace("_", "-"), kwargs)
-                typer.echo(f"lamic: error: {one_line(line)}{held.suffix()}", err=True)
-                raise typer.Exit(2) from None
-        held.replay()
-        if isinstance(result, typer.Exit):
-            raise result
-        return result
-
-    return wrapper
 
 
 def _printer(quiet: bool, skip: str):
@@ -267,26 +100,6 @@ def _printer(quiet: bool, skip: str):
     return show
 
 
-def _kinds(name: str) -> list[str]:
-    """The pipelines that have stage ``name``."""
-    return [kind for kind, stages in PIPELINES.items() if any(s.name == name for s in stages)]
-
-
-def _stage_help(name: str) -> str:
-    """What a stage command reads and writes, for every pipeline that has the stage, each labelled
-    (Toy example: ... / Arm: ...) in its own paragraph when they differ."""
-    texts = {}
-    for kind, stages in PIPELINES.items():
-        for number, stage in enumerate(stages, 1):
-            if stage.name == name:
-                texts[kind] = (number, len(stages), f"Reads {stage.reads}. Writes {stage.writes}.")
-    where = "; ".join(f"{LABELS[kind].lower()} stage {k} of {n}" for kind, (k, n, _) in texts.items())
-    bodies = {text for _, _, text in texts.values()}
-    if len(bodies) == 1:
-        return f"Run stage {name} ({where}). {bodies.pop()}"
-    return f"Run stage {name} ({where}).\n\n" + "\n\n".join(f"{LABELS[kind]}: {text}" for kind, (_, _, text) in texts.items())
-
-
 def _run_stage_command(name: str, config: Path, sets: list[str] | None, force: bool, quiet: bool,
                        imported: list[str] | None = None, source: Path | None = None) -> None:
     """Run one stage of the config's run if stale (pipeline_run.run_named_stage); ``imported``
@@ -303,8 +116,8 @@ def _stage_command(name: str):
         _run_stage_command(name, config, set_, force, quiet)
 
     command.__name__ = command.__qualname__ = f"{name.replace('-', '_')}_command"  # names the command in a refusal
-    command.__doc__ = _stage_help(name)
-    return _guarded(command)
+    command.__doc__ = stage_help(name)
+    return guarded(command)
 
 
 FROM_HELP = (
@@ -318,8 +131,8 @@ FROM_HELP = (
 NO_IMPORT_HELP = "Forget the run's import (runs/<run>/import.json) and use the config's demos section again."
 
 
-@app.command("demos", help=_stage_help("demos") + "\n\n--from FILE imports recorded demonstrations into the run (see --from).")
-@_guarded
+@app.command("demos", help=stage_help("demos") + "\n\n--from FILE imports recorded demonstrations into the run (see --from).")
+@guarded
 def demos_command(
     config: ConfigOption,
     set_: SetOption = None,
@@ -350,7 +163,7 @@ UNTIL_HELP = "Stop after STAGE. " + " ".join(f"{LABELS[kind]}: {', '.join(s.name
 
 
 @app.command("run")
-@_guarded
+@guarded
 def run_command(
     config: ConfigOption,
     set_: SetOption = None,
@@ -373,7 +186,7 @@ def run_command(
 
 
 @app.command("baseline")
-@_guarded
+@guarded
 def baseline_command(
     configs: Annotated[list[Path], typer.Option("--config", "-c", metavar="FILE", help="A config to baseline; repeat for several.")],
     seeds: Annotated[str, typer.Option("--seeds", metavar="SEEDS", help="The seeds, e.g. 0-9 or 0,2,7.")] = "0-9",
@@ -395,7 +208,7 @@ def baseline_command(
 
 
 @app.command("compare")
-@_guarded
+@guarded
 def compare_command(
     files: Annotated[
         list[Path],
@@ -424,7 +237,7 @@ def compare_command(
 
 
 @app.command("status")
-@_guarded
+@guarded
 def status_command(config: ConfigOption, set_: SetOption = None):
     """Print each stage as fresh, stale, missing or incomplete, with the reason. Reads the config
     and runs/<run>/; writes nothing."""
@@ -440,7 +253,7 @@ def _complete_run(incomplete: str) -> list[str]:
 
 
 @app.command("export")
-@_guarded
+@guarded
 def export_command(
     run: Annotated[str, typer.Argument(metavar="RUN", help="The run, whose artifacts are in runs/RUN/.", autocompletion=_complete_run)],
     stage: Annotated[StageName, typer.Argument(metavar="STAGE", help="The stage whose artifact to export: " + ", ".join(STAGE_NAMES) + ".")],
@@ -461,7 +274,7 @@ def export_command(
 
 
 @app.command("clean")
-@_guarded
+@guarded
 def clean_command(
     names: Annotated[list[str] | None, typer.Argument(metavar="[RUN]...", help="The runs to remove.", autocompletion=_complete_run)] = None,
     all_: Annotated[bool, typer.Option("--all", help="Remove every run under runs/ and reports/ (never reports/baseline/).")] = False,
@@ -486,7 +299,7 @@ SWEEP_HELP = (
 
 
 @app.command("sweep")
-@_guarded
+@guarded
 def sweep_command(
     file: Annotated[Path | None, typer.Argument(metavar="[SWEEP]", help=SWEEP_HELP)] = None,
     config: Annotated[Path | None, typer.Option("--config", "-c", metavar="FILE", help="The base config of a sweep given on the command line.")] = None,
@@ -525,7 +338,7 @@ def sweep_command(
 
 
 @app.command("runs")
-@_guarded
+@guarded
 def runs_command(
     csv: Annotated[bool, typer.Option("--csv", help="Print CSV with every metric (pandas.read_csv reads it) instead of a table.")] = False,
 ):
@@ -538,7 +351,7 @@ def runs_command(
 
 
 @app.command("show")
-@_guarded
+@guarded
 def show_command(
     run: Annotated[str, typer.Argument(metavar="RUN", help="The run (a sweep's variant as <sweep>/<variant>).", autocompletion=_complete_run)],
 ):
@@ -550,7 +363,7 @@ def show_command(
 
 
 @app.command("gc")
-@_guarded
+@guarded
 def gc_command(
     dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="Say what would be removed; remove nothing.")] = False,
 ):
@@ -587,78 +400,7 @@ def _main(
     pass
 
 
-# The command list of `lamic --help`: a one-line summary per command, a stage's after the
-# pipelines that have it and before the artifact it writes; the commands in pipeline order.
-SUMMARIES = {
-    "demos": "the toy's path; the arm's synthetic or recorded demonstrations",
-    "fit": "GMMs over [t, x, xd] and [t, q, qd]",
-    "fuse": "GMR in both spaces, fused by null-space IK",
-    "train-cdmp": "the (constrained) DMP and its rollouts",
-    "learn-hyper": "CrKR learns the field's (γ, β)",
-    "control": "minimal intervention control, push test",
-    "evaluate": "the metrics, verdicts, metrics.json",
-    "scan": "both claims over bump x duration",
-    "report": "report.md, report.html, the figures",
-    "run": "Every stale stage in order, [k/N] and its time (--until STAGE)",
-    "status": "Each stage fresh, stale, missing or incomplete, and why",
-    "compare": "A run's metrics against a baseline (exit 1 if worse)",
-    "baseline": "Each config under several seeds -> reports/baseline/",
-    "export": "A stage's artifact as CSV files, units in the headers",
-    "clean": "Remove runs and their reports (never reports/baseline/)",
-    "sweep": "Many variants of a config on Dask, with a summary",
-    "runs": "Every run: config, overrides, stage states, metrics",
-    "show": "One run's parameters, stages and metrics",
-    "gc": "Remove stage-cache entries no run holds",
-}
-COMMAND_ORDER = (*STAGE_NAMES, "run", "status", "sweep", "runs", "show", "compare", "baseline", "export", "clean", "gc")
-
-
-class _Command(typer.core.TyperCommand):
-    """A command whose arguments show as their metavar alone, in the usage line and in the list
-    of arguments (RUN, FILE..., [RUN]...), not typer's {RUN} and RUN <str>, and whose help never
-    breaks a line inside a hyphenated name (train-cdmp)."""
-
-    def format_help(self, ctx, formatter) -> None:
-        _unbroken_hyphens()
-        super().format_help(ctx, formatter)
-
-    def collect_usage_pieces(self, ctx) -> list[str]:
-        pieces = [self.options_metavar] if self.options_metavar else []
-        for param in self.get_params(ctx):
-            pieces += [param.display_name_raw] if param.param_type_name == "argument" else param.get_usage_pieces(ctx)
-        return pieces
-
-    def format_options(self, ctx, formatter) -> None:
-        args, opts = [], []
-        for param in self.get_params(ctx):
-            record = param.get_help_record(ctx)
-            if record is not None:
-                if param.param_type_name == "argument":
-                    args.append((param.display_name_raw, record[1]))
-                else:
-                    opts.append(record)
-        for title, rows in (("Arguments", args), ("Options", opts)):
-            if rows:
-                with formatter.section(title):
-                    formatter.write_dl(rows)
-
-
-def _arrange() -> None:
-    """Give each command its summary in the list and our help layout (_Command), and put the
-    commands in COMMAND_ORDER."""
-    for info in app.registered_commands:
-        info.cls = _Command
-        summary = SUMMARIES[info.name]
-        if info.name in STAGE_NAMES:
-            kinds = _kinds(info.name)
-            label = "Toy and arm" if len(kinds) == 2 else f"{LABELS[kinds[0]].split()[0]} only"
-            output = next(s.output for stages in PIPELINES.values() for s in stages if s.name == info.name)
-            summary = f"{label}: {summary} ({output})"
-        info.short_help = summary
-    app.registered_commands.sort(key=lambda info: COMMAND_ORDER.index(info.name))
-
-
-_arrange()
+arrange(app)
 
 
 def main() -> None:  # console-script entry point

@@ -26,7 +26,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from cli.main import MAX_ERROR, _guarded
+from cli.guard import MAX_ERROR, guarded as _guarded
 from pipeline.experiments import baseline as baseline_rule
 from pipeline.experiments import compare
 from pipeline.errors import LamicError

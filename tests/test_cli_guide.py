@@ -9,7 +9,8 @@ import shutil
 
 import pytest
 
-from cli.main import COMMAND_ORDER, app
+from cli.help import COMMAND_ORDER
+from cli.main import app
 from pipeline.stages import PIPELINES
 from tests.conftest import REPO, lamic
 
