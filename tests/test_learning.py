@@ -136,3 +136,47 @@ def test_the_median_run_closest_approach_and_share():
     np.testing.assert_allclose(learning.closest_approach(path, np.array([[1.0, 0.5, 0.0], [3.0, 0.0, 0.0]])), [0.5, 1.0])
     assert learning.share(np.array([True, False, True, True])) == 0.75
     assert np.isnan(learning.share(np.zeros((2, 0), dtype=bool)))
+
+
+def test_the_weights_of_costs_and_of_rewards():
+    costs = np.array([[0.5, 2.0], [10.0, 1.0]])
+    np.testing.assert_array_equal(learning.sample_weights(costs, "cost", 2.0), costs)  # eq. (25) as printed
+    np.testing.assert_array_equal(learning.sample_weights(costs, "reward", 2.0), np.exp(costs / 2.0))
+    with pytest.raises(ValueError, match="overflows at cost 2000 with T = 1; raise the temperature"):
+        learning.sample_weights(np.array([1.0, 2000.0]), "reward", 1.0)
+    with pytest.raises(ValueError, match="weights must be one of cost, reward"):
+        settings(weights="rank")
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        settings(weights="reward", temperature=0.0)
+
+
+def test_the_cost_weighting_is_the_default_and_the_crkr_of_the_costs_themselves():
+    a = learning.learn(bowl(slope=1.0), settings(), np.random.default_rng(3))
+    b = learning.learn(bowl(slope=1.0), settings(weights="cost", temperature=7.0), np.random.default_rng(3))
+    np.testing.assert_array_equal(a.action, b.action)  # T plays no part in eq. (25)
+
+
+def test_reward_weights_are_the_crkr_of_exp_cost_over_t_on_the_same_draws():
+    s = settings(weights="reward", temperature=0.5)
+    done = learning.learn(bowl(slope=1.0), s, np.random.default_rng(4))
+    for r in range(3):
+        mean, _ = dense_predict(done.state[r], done.action[r], np.exp(done.scores["cost"][r] / 0.5), CENTRE[None],
+                                bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=s.prior_mean)
+        np.testing.assert_allclose(mean[0], done.greedy_action[r], rtol=1e-9, atol=1e-9)
+    # the same streams: the obstacles drawn are those of the cost weighting's run
+    cost = learning.learn(bowl(slope=1.0), settings(), np.random.default_rng(4))
+    np.testing.assert_array_equal(done.state, cost.state)
+    np.testing.assert_array_equal(done.heldout_state, cost.heldout_state)
+
+
+def test_reward_weights_trust_a_cheaper_sample_exponentially_more():
+    # two samples at one state: the CrKR mean weighs their actions in the ratio w_costly / w_cheap
+    # (K = ones, (K + lambda C)^-1 k is proportional to (w2, w1)): c2 / c1 under eq. (25), and
+    # exp((c2 - c1) / T) under the reward weights, whatever the ridge
+    state = np.zeros((2, 1))
+    actions = np.array([[1.0, 0.0], [0.0, 1.0]])  # the cheap sample's action, the costly one's
+    costs = np.array([1.0, 3.0])
+    for weights, ratio in (("cost", 3.0), ("reward", np.exp(2.0))):
+        w = learning.sample_weights(costs, weights, 1.0)
+        mean, _ = dense_predict(state, actions, w, state[:1], bandwidth=1.0, ridge=0.5, prior_mean=np.zeros(2))
+        np.testing.assert_allclose(mean[0, 0] / mean[0, 1], ratio, rtol=1e-12)

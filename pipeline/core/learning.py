@@ -13,6 +13,11 @@ Generator, and one more stream for the held-out obstacles):
 2. ``trials`` trials: draw s, sample a ~ N(mean(s), (exploration sigma(s))^2 I) from the CrKR
    policy (24)-(25) (core.crkr), evaluate, store (s, a, cost).
 
+Each stored sample enters CrKR's C = diag(w) with a weight w of its cost c (``sample_weights``):
+``cost`` is eq. (25) as printed, w = c, and ``reward`` is the reward-weighted form of Kober et al.
+(2012), w = exp(c / T) with temperature T: a sample's ridge lambda w grows exponentially with its
+cost, so the mean follows the cheap samples instead of moving O(1/n) per sample from the prior.
+
 The runs advance together, one evaluator call per trial with a row per run, so that a batched
 rollout shares their work. The paper ends learning early once the distance threshold is crossed;
 here every run has its full number of trials, so that the learning curves are comparable. Every
@@ -34,6 +39,7 @@ import numpy as np
 
 from pipeline.core.crkr import Crkr
 
+WEIGHTS = ("cost", "reward")
 Evaluate = Callable[[np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
 Track = Callable[[Iterable[int], int], Iterable[int]]
 
@@ -55,6 +61,10 @@ class Settings:
         The obstacles are drawn uniformly in centre +- region, m.
     low, high : ndarray, shape (2,)
         The box of the initial actions, (log gamma, log beta); its midpoint is the CrKR prior mean.
+    weights : {"cost", "reward"}
+        How a sample's cost enters C (``sample_weights``).
+    temperature : float
+        T of the ``reward`` weights, in the cost's unit; > 0.
     """
 
     runs: int
@@ -69,6 +79,8 @@ class Settings:
     region: np.ndarray
     low: np.ndarray
     high: np.ndarray
+    weights: str = "cost"
+    temperature: float = 1.0
 
     def __post_init__(self):
         for name in ("centre", "region", "low", "high"):
@@ -76,6 +88,10 @@ class Settings:
         for name in ("runs", "initial", "trials", "heldout", "probe_every"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.weights not in WEIGHTS:
+            raise ValueError(f"weights must be one of {', '.join(WEIGHTS)}, got {self.weights!r}")
+        if not self.temperature > 0:
+            raise ValueError(f"temperature must be > 0, got {self.temperature}")
 
     @property
     def prior_mean(self) -> np.ndarray:
@@ -172,9 +188,10 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
     store(slice(0, n_init), evaluate(states[:, :n_init].reshape(-1, dim), actions[:, :n_init].reshape(-1, 2)), (runs, n_init))
     if "cost" not in trial:
         raise ValueError(f"the evaluator returned {sorted(trial)}; it must return a 'cost'")
+    weight = sample_weights(trial["cost"][:, :n_init], s.weights, s.temperature)
     for r, policy in enumerate(policies):
         for i in range(n_init):
-            policy.add(states[r, i], actions[r, i], trial["cost"][r, i])
+            policy.add(states[r, i], actions[r, i], weight[r, i])
 
     def greedy_at_centre():
         actions_now = np.stack([p.predict(centre[None])[0][0] for p in policies])
@@ -193,8 +210,9 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
             noise = streams[r].standard_normal(2)
             actions[r, i] = mean[0] + s.exploration * np.sqrt(variance[0]) * noise
         store(i, evaluate(states[:, i], actions[:, i]), (runs,))
+        weight = sample_weights(trial["cost"][:, i], s.weights, s.temperature)
         for r, policy in enumerate(policies):
-            policy.add(states[r, i], actions[r, i], trial["cost"][r, i])
+            policy.add(states[r, i], actions[r, i], weight[r])
 
     # 3. the greedy policies at the centre, and at held-out obstacles from their own stream
     greedy, greedy_scores = greedy_at_centre()
@@ -216,6 +234,23 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
         heldout_action=heldout_actions,
         heldout={name: np.asarray(values).reshape(runs, -1) for name, values in held.items()},
     )
+
+
+def sample_weights(costs: np.ndarray, weights: str, temperature: float) -> np.ndarray:
+    """The entries of CrKR's C = diag(w) for costs c (any shape, positive): ``cost`` gives w = c
+    (eq. 25 as printed); ``reward`` gives w = exp(c / T) (Kober et al. 2012, reward-weighted).
+
+    A weight that overflows (c / T above ~709) is a ValueError naming the cost and T: an infinite
+    ridge would silently drop the sample, and a larger T is the remedy."""
+    costs = np.asarray(costs, dtype=float)
+    if weights == "cost":
+        return costs
+    with np.errstate(over="ignore"):
+        out = np.exp(costs / temperature)
+    if not np.all(np.isfinite(out)):
+        worst = float(np.max(costs))
+        raise ValueError(f"the reward weight exp(c / T) overflows at cost {worst:.6g} with T = {temperature:g}; raise the temperature")
+    return out
 
 
 def median_run(costs) -> int:
