@@ -69,3 +69,64 @@ def test_the_coupling_records_the_path_it_saw(icub):
     assert np.all(coupling(0.0, q, np.ones_like(q)) == 0.0)
     x, xd = coupling.path(q, np.ones_like(q))
     assert x.shape == (2, 2, 3) and np.allclose(x[:, 0], icub.fk(q))
+
+
+def test_the_tanh_map_moves_the_hand_by_p_x_to_first_order_and_is_the_least_norm_xi_term(icub, arm_dmp):
+    """field_map tanh: p_xi = (J D)^+ p_x, added to tau^2 xi'' as it is, moves the hand by p_x."""
+    _, q, bounds, _ = arm_dmp
+    xi = bounds.to_free(q[60])[None]
+    p_x = np.array([[0.3, -0.2, 0.5]])
+    slope = bounds.derivative(xi)
+    coupling = CartesianCoupling(icub.fk_jacobian_batch, lambda x, xd: p_x, 1e-9, field_map="tanh")
+    assert coupling.in_tanh_space
+    step = coupling(0.0, bounds.to_bounded(xi), np.zeros_like(xi), slope)
+    h = 1e-4
+    moved = (icub.fk(bounds.to_bounded(xi + h * step)) - icub.fk(bounds.to_bounded(xi - h * step))) / (2 * h)
+    np.testing.assert_allclose(moved, p_x, rtol=1e-5, atol=1e-8)
+    # of every xi-space term with that image it has the least norm: lstsq's minimum-norm solution
+    _, jac = icub.fk_jacobian_batch(bounds.to_bounded(xi))
+    least = np.linalg.lstsq(jac[0] * slope[0], p_x[0], rcond=None)[0]
+    np.testing.assert_allclose(step[0], least, rtol=1e-6, atol=1e-9)
+
+
+def test_near_a_limit_the_tanh_map_moves_that_joint_less_than_the_joint_map(icub, arm_dmp):
+    """The weighted least-norm reading: a joint whose D is small gets a small share of the field
+    under (J D)^+, while D^+ J^+ amplifies its share by 1 / D."""
+    _, q, bounds, _ = arm_dmp
+    near = q[60].copy()
+    near[5] = bounds.upper[5] - 1e-3  # wrist_pitch 1 mrad inside its upper limit
+    xi = bounds.to_free(near)[None]
+    slope = bounds.derivative(xi)
+    p_x = np.array([[0.3, -0.2, 0.5]])
+    field = lambda x, xd: p_x  # noqa: E731
+    joint = CartesianCoupling(icub.fk_jacobian_batch, field, 1e-3)(0.0, near[None], np.zeros((1, 7)))
+    joint_xi = dmp.damped_inverse(slope, 1e-2) * joint  # as rollout applies the joint map
+    tanh_xi = CartesianCoupling(icub.fk_jacobian_batch, field, 1e-2, field_map="tanh")(0.0, near[None], np.zeros((1, 7)), slope)
+    assert abs(tanh_xi[0, 5]) * slope[0, 5] < 0.1 * abs(joint_xi[0, 5]) * slope[0, 5]  # its move in q, rad/s^2
+
+
+def test_a_rollout_adds_a_tanh_space_coupling_without_d_plus(arm_dmp):
+    t, q, bounds, model = arm_dmp
+
+    class Constant:
+        in_tanh_space = True
+
+        def __init__(self):
+            self.slopes = []
+
+        def __call__(self, t, q, qd, slope):
+            self.slopes.append(slope)
+            return np.full_like(q, 0.5)
+
+    coupling = Constant()
+    out = dmp.rollout(model, dt=0.04, n_steps=10, coupling=coupling, bounds=bounds, damping=1e-2)
+    free = dmp.rollout(model, dt=0.04, n_steps=10, bounds=bounds, damping=1e-2)
+    # one step: xi' gains dt / tau^2 * 0.5 exactly, whatever D is
+    np.testing.assert_allclose(out.xid[0, 1] - free.xid[0, 1], 0.04 / model.tau**2 * 0.5, rtol=1e-12)
+    np.testing.assert_allclose(coupling.slopes[0], bounds.derivative(out.xi[:, 0]), rtol=0)
+    np.testing.assert_array_equal(out.coupling[0, 0], np.full(7, 0.5))
+
+
+def test_an_unknown_field_map_is_refused(icub):
+    with pytest.raises(ValueError, match="field_map must be one of joint, tanh"):
+        CartesianCoupling(icub.fk_jacobian_batch, None, 1e-3, field_map="cartesian")

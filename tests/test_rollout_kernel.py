@@ -95,7 +95,7 @@ def _model(robot, n_steps: int):
 class Rows:
     """A batch of Fajen rollouts on the iCub arm over learn-hyper's (gamma, beta) box."""
 
-    def __init__(self, icub, cutoff: bool, count: int = 40, n_steps: int = 100):
+    def __init__(self, icub, cutoff: bool, count: int = 40, n_steps: int = 100, field_map: str = "joint"):
         (t, q, _), = synthetic_joint_demos(
             np.array([-0.3, 0.9, 0.0, 0.5, 0.0, 0.0, 0.0]), np.array([-0.8, 0.9, 0.2, 0.8, 0.0, 0.0, 0.0]),
             np.array([-1.3, 0.2, 0.7, 1.0, 0.0, 0.0, 0.0]), via_at=0.5, count=1, duration=0.04 * n_steps, dt=0.04,
@@ -108,7 +108,9 @@ class Rows:
         self.log_gamma = rng.uniform(np.log(300.0), np.log(30000.0), count)
         self.log_beta = rng.uniform(np.log(0.5), np.log(10.0), count)
         self.icub, self.cutoff = icub, cutoff
-        self.common = dict(dt=0.04, n_steps=n_steps, damping=1e-2, pinv_damping=1e-3)
+        # mu per map: 1e-3 m for J^+ (train_cdmp.pinv_damping's default), 1e-2 for (J D)^+
+        pinv = 1e-3 if field_map == "joint" else 1e-2
+        self.common = dict(dt=0.04, n_steps=n_steps, damping=1e-2, pinv_damping=pinv, field_map=field_map)
         self.numpy = fajen_rollouts(self.model, self.bounds, icub.fk_jacobian_batch, None, cutoff=cutoff, **self.common)
 
     def run(self, rollouts, log_gamma=None, log_beta=None):
@@ -166,10 +168,14 @@ class RoundingNoise:
         return Noisy()
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["eq. 12", "cut-off"])
+MAPS = [(False, "joint"), (True, "joint"), (False, "tanh"), (True, "tanh")]
+
+
+@pytest.fixture(scope="module", params=MAPS, ids=[f"{'cut-off' if c else 'eq. 12'}, {m} map" for c, m in MAPS])
 def rows(request, icub):
-    """The rows, both paths' results and every row's S."""
-    rows = Rows(icub, cutoff=request.param)
+    """The rows, both paths' results and every row's S, for each field and field map."""
+    cutoff, field_map = request.param
+    rows = Rows(icub, cutoff=cutoff, field_map=field_map)
     rows.reference, rows.x_ref, rows.xd_ref = rows.run(rows.numpy)
     rows.out, rows.x, rows.xd = rows.compiled()
     rows.S = rows.sensitivity(rows.reference.q)

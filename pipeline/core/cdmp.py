@@ -2,11 +2,17 @@
 
 The field is evaluated where the obstacle is, in Cartesian space at the end effector:
 x = FK(q), xd = J(q) qd. Its effect p_x is an end-effector acceleration-like term (see
-core.fields); it is mapped to the joints by the damped least-squares pseudo-inverse,
-p_q = J^T (J J^T + mu^2 I)^-1 p_x, the minimum-norm joint term whose Cartesian image J p_q is p_x
-(up to the damping mu, which bounds p_q near singularities). core.dmp.rollout then maps p_q into
-tanh space by the damped inverse of dq/dxi. The paper leaves this mapping open; this is the
-first-order one: J D xi'' ~= p_x.
+core.fields). The paper leaves open how it reaches tanh space; both first-order readings of
+J D xi'' ~= p_x (D = diag(dq/dxi) = diag(q_e (1 - tanh^2 xi))) are here, as ``field_map``:
+
+* ``joint``: the damped least-squares pseudo-inverse in joint space, p_q = J^T (J J^T + mu^2 I)^-1
+  p_x, the minimum-norm joint term whose Cartesian image J p_q is p_x, then core.dmp.rollout's
+  damped inverse of D: p_xi = D^+ J^+ p_x. Near a limit D^+ amplifies whatever J^+ gives.
+* ``tanh``: the pseudo-inverse of the Jacobian of the tanh coordinates, J_xi = J D:
+  p_xi = J_xi^T (J_xi J_xi^T + mu^2 I)^-1 p_x, the minimum-norm xi-space term, added to tau^2 xi''
+  as it is. A joint near its limit has a small column in J_xi, so the field moves it little: the
+  weighted least-norm form of joint-limit avoidance (Chan and Dubey 1995), and the literal reading
+  of "modifications exerted in tanh space" (paper, Algorithm 2 and Figure 3).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from pipeline.core.chain import Chain
 BatchKinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 # field(x (B, 3), xd (B, 3)) -> p_x (B, 3)
 Field = Callable[[np.ndarray, np.ndarray], np.ndarray]
+FIELD_MAPS = ("joint", "tanh")  # how p_x reaches tanh space (the module's docstring)
 
 
 def damped_pinv_apply(jac: np.ndarray, vector: np.ndarray, damping: float) -> np.ndarray:
@@ -60,17 +67,23 @@ class CartesianCoupling:
     field : callable
         The Cartesian field, batched.
     damping : float
-        mu of the pseudo-inverse, m.
+        mu of the pseudo-inverse, m (``joint``) or m per unit xi (``tanh``).
+    field_map : {"joint", "tanh"}
+        ``joint`` returns p_q = J^+ p_x, rad/s^2, which core.dmp.rollout maps by D^+; ``tanh``
+        returns p_xi = (J D)^+ p_x itself (``in_tanh_space``), called with D.
     """
 
-    def __init__(self, kinematics: BatchKinematics, field: Field | None, damping: float):
+    def __init__(self, kinematics: BatchKinematics, field: Field | None, damping: float, field_map: str = "joint"):
+        if field_map not in FIELD_MAPS:
+            raise ValueError(f"field_map must be one of {', '.join(FIELD_MAPS)}, got {field_map!r}")
         self.kinematics = kinematics
         self.field = field
         self.damping = damping
+        self.in_tanh_space = field_map == "tanh"
         self.x: list[np.ndarray] = []
         self.xd: list[np.ndarray] = []
 
-    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray, slope: np.ndarray | None = None) -> np.ndarray:
         x, jac = self.kinematics(q)
         xd = (jac @ qd[..., None])[..., 0]
         self.x.append(x)
@@ -80,6 +93,8 @@ class CartesianCoupling:
         p_x = self.field(x, xd)
         if not p_x.any():  # the field is idle (obstacle behind): skip the pseudo-inverse
             return np.zeros_like(q)
+        if self.in_tanh_space:
+            return damped_pinv_apply(jac * slope[:, None, :], p_x, self.damping)  # J_xi = J D
         return damped_pinv_apply(jac, p_x, self.damping)
 
     def path(self, q_last: np.ndarray, qd_last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +116,7 @@ def avoidance_rollouts(
     n_steps: int,
     damping: float,
     pinv_damping: float,
+    field_map: str = "joint",
 ):
     """Roll out a constrained DMP ``batch`` times under a Cartesian field.
 
@@ -116,7 +132,9 @@ def avoidance_rollouts(
     batch, dt, n_steps, damping
         As for core.dmp.rollout.
     pinv_damping : float
-        mu of the Cartesian-to-joint map, m.
+        mu of the Cartesian-to-joint (or -xi) map.
+    field_map : {"joint", "tanh"}
+        How the field reaches tanh space (the module's docstring).
 
     Returns
     -------
@@ -124,7 +142,7 @@ def avoidance_rollouts(
     x, xd : ndarray, shape (batch, n_steps + 1, 3)
         The end effector's path, m and m/s.
     """
-    coupling = CartesianCoupling(kinematics, field, pinv_damping)
+    coupling = CartesianCoupling(kinematics, field, pinv_damping, field_map)
     out = dmp.rollout(model, dt=dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=damping, batch=batch)
     x, xd = coupling.path(out.q[:, -1], out.qd[:, -1])
     return out, x, xd
@@ -141,6 +159,7 @@ def fajen_rollouts(
     n_steps: int,
     damping: float,
     pinv_damping: float,
+    field_map: str = "joint",
     compiled: bool = True,
 ) -> Callable[[np.ndarray, np.ndarray, np.ndarray], tuple]:
     """``avoidance_rollouts`` under a batched Fajen field, compiled where the kernel applies.
@@ -151,7 +170,7 @@ def fajen_rollouts(
     robot is a revolute ``chain`` and the DMP has tanh ``bounds``; otherwise (a point robot,
     other joints, no bounds) the numpy path, which is the reference. Both agree to rounding.
     """
-    common = dict(dt=dt, n_steps=n_steps, damping=damping, pinv_damping=pinv_damping)
+    common = dict(dt=dt, n_steps=n_steps, damping=damping, pinv_damping=pinv_damping, field_map=field_map)
     if compiled and chain is not None and bounds is not None:
         from pipeline.core import rollout_kernel  # numba loads only where a rollout needs it
 

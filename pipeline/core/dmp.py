@@ -23,7 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # A coupling term p(t, q, qd) -> p, each of shape (batch, n_dims), in physical coordinates.
-Coupling = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+# p(t, q, qd) -> p, in physical coordinates; a coupling whose ``in_tanh_space`` is true is called as
+# p(t, q, qd, D) with D = dq/dxi and returns the term added to tau^2 xi'' itself (rollout).
+Coupling = Callable[..., np.ndarray]
 
 
 class DivergenceError(RuntimeError):
@@ -257,7 +259,8 @@ class Rollout:
     q, qd : ndarray, shape (batch, n_steps + 1, n_dims)
         The same in physical coordinates (equal to xi, xid without bounds).
     coupling : ndarray, shape (batch, n_steps + 1, n_dims)
-        The coupling term p in physical coordinates at each step (0 at the last sample).
+        The coupling term at each step as the coupling returned it (0 at the last sample): p in
+        physical coordinates, or for a coupling ``in_tanh_space`` the xi-space term.
     """
 
     t: np.ndarray
@@ -300,7 +303,9 @@ def rollout(
     n_steps : int
         Number of steps, >= 1.
     coupling : callable, optional
-        p(t, q, qd) -> p, arrays of shape (batch, n_dims), in physical units.
+        p(t, q, qd) -> p, arrays of shape (batch, n_dims), in physical units. With ``bounds``, a
+        coupling whose attribute ``in_tanh_space`` is true is called as p(t, q, qd, D), D = dq/dxi
+        (batch, n_dims), and returns the xi-space term itself, added to tau^2 xi'' without D^+.
     bounds : TanhBounds, optional
         Makes the DMP a constrained DMP.
     damping : float
@@ -347,6 +352,7 @@ def _rollout(dmp, dt, n_steps, coupling, bounds, damping, box, batch) -> Rollout
     gain = dt / dmp.tau**2
     pull = dmp.kp * dmp.goal + forcing  # (steps+1, n_dims): the state-independent part of (23)
     drag = dmp.tau * dmp.kv
+    in_tanh = bounds is not None and bool(getattr(coupling, "in_tanh_space", False))
     for k in range(n_steps + 1):
         if bounds is None:
             q_k, qd_k = x, v
@@ -359,11 +365,11 @@ def _rollout(dmp, dt, n_steps, coupling, bounds, damping, box, batch) -> Rollout
             break
         acc = pull[k] - dmp.kp * x - drag * v
         if coupling is not None:
-            p = np.asarray(coupling(t[k], q_k, qd_k), dtype=float)
+            p = np.asarray(coupling(t[k], q_k, qd_k, slope) if in_tanh else coupling(t[k], q_k, qd_k), dtype=float)
             p_all[:, k] = p
             if not np.isfinite(p).all():
                 raise DivergenceError(k, t[k], "the coupling term is not finite")
-            acc = acc + (p if bounds is None else damped_inverse(slope, damping) * p)
+            acc = acc + (p if bounds is None or in_tanh else damped_inverse(slope, damping) * p)
         v = v + gain * acc  # an overflow is caught by _check at the next step
         x = x + dt * v
     return Rollout(t=t, xi=xi, xid=xid, q=q, qd=qd, coupling=p_all)

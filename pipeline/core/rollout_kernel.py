@@ -163,16 +163,18 @@ def _damped_pinv(jac, p_x, damping, out):
 def _rollouts(
     parents, rotations, translations, axes, columns, tip_joint, tip_offset,
     pull, kp, drag, gain, dt, start, start_velocity, half_range, centre, damping,
-    obstacles, gamma, beta, cutoff, pinv_damping,
+    obstacles, gamma, beta, cutoff, pinv_damping, tanh_map,
     xi, xid, q, qd, coupling, x, xd, failure,
 ):  # fmt: skip
     """Every row's rollout into the output arrays (B, K + 1, n) and (B, K + 1, 3); failure (B, 2)
-    gets (code, step) of a row's first failure, code OK if none. Follows core.dmp.rollout."""
+    gets (code, step) of a row's first failure, code OK if none. Follows core.dmp.rollout, with
+    core.cdmp's ``joint`` field map or, with ``tanh_map``, its ``tanh`` one."""
     batch, steps, n = xi.shape
     n_steps = steps - 1
     rot = np.empty((n, 3, 3))
     origin = np.empty((n, 3))
     jac = np.empty((3, n))
+    jac_xi = np.empty((3, n))
     pos = np.empty(3)
     vel = np.empty(3)
     p_x = np.empty(3)
@@ -219,7 +221,13 @@ def _rollouts(
                 failure[b, 0] = COUPLING_NOT_FINITE
                 failure[b, 1] = k
                 break
-            _damped_pinv(jac, p_x, pinv_damping, p_q)
+            if tanh_map:  # p_xi = (J D)^+ p_x, added as it is
+                for r in range(3):
+                    for j in range(n):
+                        jac_xi[r, j] = jac[r, j] * slope[j]
+                _damped_pinv(jac_xi, p_x, pinv_damping, p_q)
+            else:  # p_q = J^+ p_x, then D^+ below
+                _damped_pinv(jac, p_x, pinv_damping, p_q)
             for j in range(n):
                 coupling[b, k, j] = p_q[j]
                 finite = finite and math.isfinite(p_q[j])
@@ -229,11 +237,14 @@ def _rollouts(
                 break
             for j in range(n):
                 acc = pull[k, j] - kp * s[j] - drag * v[j]
-                # at a saturated joint (tanh = +-1, slope 0) with a damping whose square underflows
-                # the damped inverse is 0 / 0: NaN as in numpy, a non-finite state at the next step on
-                # both paths, not numba's ZeroDivisionError (error_model="numpy" slowed the kernel)
-                den = slope[j] * slope[j] + damping * damping
-                acc = acc + (slope[j] / den if den != 0.0 else math.nan) * p_q[j]
+                if tanh_map:
+                    acc = acc + p_q[j]
+                else:
+                    # at a saturated joint (tanh = +-1, slope 0) with a damping whose square underflows
+                    # the damped inverse is 0 / 0: NaN as in numpy, a non-finite state at the next step on
+                    # both paths, not numba's ZeroDivisionError (error_model="numpy" slowed the kernel)
+                    den = slope[j] * slope[j] + damping * damping
+                    acc = acc + (slope[j] / den if den != 0.0 else math.nan) * p_q[j]
                 v[j] = v[j] + gain * acc
                 s[j] = s[j] + dt * v[j]
 
@@ -251,15 +262,19 @@ class Rollouts:
     chain : core.chain.Chain
     cutoff : bool
         core.fields.fajen's cut-off.
-    dt, n_steps, damping, pinv_damping
+    dt, n_steps, damping, pinv_damping, field_map
         As for core.cdmp.avoidance_rollouts.
     """
 
-    def __init__(self, model, bounds, chain: Chain, *, cutoff: bool, dt: float, n_steps: int, damping: float, pinv_damping: float):
+    def __init__(self, model, bounds, chain: Chain, *, cutoff: bool, dt: float, n_steps: int, damping: float, pinv_damping: float,
+                 field_map: str = "joint"):
         if dt <= 0 or n_steps < 1:
             raise ValueError(f"need dt > 0 and n_steps >= 1, got dt={dt}, n_steps={n_steps}")
+        if field_map not in ("joint", "tanh"):
+            raise ValueError(f"field_map must be joint or tanh, got {field_map!r}")
         self.model, self.bounds, self.chain = model, bounds, chain
         self.cutoff, self.dt, self.damping, self.pinv_damping = bool(cutoff), dt, damping, pinv_damping
+        self.tanh_map = field_map == "tanh"
         self.t = np.arange(n_steps + 1) * dt
         # as in core.dmp.rollout, also its errstate: an overflow here is a non-finite state at step 1
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -294,7 +309,7 @@ class Rollouts:
             np.asarray(model.start, dtype=float), np.asarray(model.start_velocity, dtype=float),
             bounds.half_range, bounds.centre, self.damping,
             obstacles, np.ascontiguousarray(gamma, dtype=float), np.ascontiguousarray(beta, dtype=float), self.cutoff,
-            self.pinv_damping, xi, xid, q, qd, coupling, x, xd, failure,
+            self.pinv_damping, self.tanh_map, xi, xid, q, qd, coupling, x, xd, failure,
         )  # fmt: skip
         failed = np.flatnonzero(failure[:, 0] != OK)
         if failed.size:
