@@ -174,8 +174,9 @@ class ArmTrainCdmp(DmpSection):
     """The arm's constrained DMP in tanh space, reproduced without and with one Cartesian field.
 
     ``limit_margin`` (rad): a fused trajectory closer than this to a joint limit is pulled inside,
-    with a warning. ``pinv_damping`` (m): damping of the pseudo-inverse that maps the field to the
-    joints.
+    with a warning. ``field_map``: how the Cartesian field reaches tanh space (core.cdmp): ``joint``
+    is D^+ J^+ p_x, ``tanh`` is (J D)^+ p_x. ``pinv_damping``: damping mu of that pseudo-inverse, m
+    for ``joint`` (of J^+), m per unit xi for ``tanh`` (of (J D)^+).
     """
 
     n_basis: Annotated[int, Field(ge=2, le=500)] = 40
@@ -183,6 +184,7 @@ class ArmTrainCdmp(DmpSection):
     dt: Length = 0.04
     damping: Positive = 1e-2
     limit_margin: Length = 0.01
+    field_map: Literal["joint", "tanh"] = "joint"
     pinv_damping: Positive = 1e-3
     fields: Fields
 
@@ -209,7 +211,9 @@ class LearnHyper(Section):
     paper's obstacle is also evaluated on a log grid of landscape x landscape (gamma, beta) over
     the initial boxes, to show what learning could reach. ``heldout`` greedy rollouts at obstacles
     drawn from the same region test the final policies; every ``probe_every`` trials the greedy
-    policy is also scored at the paper's obstacle, for the learning curve.
+    policy is also scored at the paper's obstacle, for the learning curve. ``weights``: how a
+    sample's cost c enters CrKR's C = diag(w) (core.learning.sample_weights): ``cost`` is eq. (25) as
+    printed, w = c; ``reward`` is w = exp(c / ``temperature``) (Kober et al. 2012).
     """
 
     runs: Annotated[int, Field(ge=1, le=100)] = 5
@@ -226,6 +230,8 @@ class LearnHyper(Section):
     landscape: Annotated[int, Field(ge=5, le=400)] = 40
     heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
     probe_every: Annotated[int, Field(ge=1, le=10_000)] = 20
+    weights: Literal["cost", "reward"] = "cost"
+    temperature: Positive = 1.0
 
     @model_validator(mode="after")
     def _ranges(self):

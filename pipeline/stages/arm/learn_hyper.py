@@ -78,6 +78,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         runs=learn.runs, initial=learn.initial, trials=learn.trials, heldout=learn.heldout, probe_every=learn.probe_every,
         exploration=learn.exploration, bandwidth=learn.bandwidth, ridge=learn.ridge, centre=centre, region=learn.region,
         low=np.log([learn.gamma_range[0], learn.beta_range[0]]), high=np.log([learn.gamma_range[1], learn.beta_range[1]]),
+        weights=learn.weights, temperature=learn.temperature,
     )  # fmt: skip
     done = learning.learn(evaluate, settings, rng, track=lambda items, total: progress.track(items, total, "learn-hyper trials"))
     greedy, greedy_cost, runs, n_init = done.greedy_action, done.greedy["cost"], learn.runs, learn.initial

@@ -42,12 +42,13 @@ class Evaluator:
         self.reference = cdmp.array("reference/x", (None, 3))
         self.n_steps = self.reference.shape[0] - 1
         self.dt, self.damping, self.pinv_damping = spec.dt, spec.damping, spec.pinv_damping
+        self.field_map = spec.field_map
         self.safety = config.obstacle.safety_radius
         self.penalty = learn.penalty
         self.margin = learn.margin
         self.rollouts = fajen_rollouts(
             self.model, self.bounds, self.robot.fk_jacobian_batch, self.robot.chain, cutoff=spec.fields.fajen.cutoff,
-            dt=self.dt, n_steps=self.n_steps, damping=self.damping, pinv_damping=self.pinv_damping,
+            dt=self.dt, n_steps=self.n_steps, damping=self.damping, pinv_damping=self.pinv_damping, field_map=self.field_map,
         )  # fmt: skip
 
     def __call__(self, obstacles: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
@@ -80,8 +81,9 @@ class Evaluator:
                 f"beta in [{beta.min():.4g}, {beta.max():.4g}]"
             ) from None
         d_min = np.min(np.linalg.norm(x - obstacles[:, None, :], axis=2), axis=1)
-        # the coupling as rollout adds it to tau^2 xi'': D^+ p
-        xi_coupling = dmp_core.damped_inverse(self.bounds.derivative(out.xi), self.damping) * out.coupling
+        # the coupling as rollout adds it to tau^2 xi'': D^+ p for the joint map, p itself for the tanh map
+        xi_coupling = out.coupling if self.field_map == "tanh" else (
+            dmp_core.damped_inverse(self.bounds.derivative(out.xi), self.damping) * out.coupling)
         peak = np.abs(xi_coupling).max(axis=(1, 2))
         flung = land.saturated(peak, dt=self.dt, tau=self.model.tau)
         procrustes = procrustes_distance_batch(x, self.reference)

@@ -8,7 +8,8 @@
 
 Artifact: dmp/* (see stages.cdmp_model); reference/x (K', 3), the fused Cartesian path FK(mu)
 at the rollout's instants; and for ``none`` and the field, rollouts/<name>/{t, q, qd, xi, xid, x,
-xd, coupling, min_distance, limit_margin}. ``coupling`` is the joint-space term J^+ p_x, rad.
+xd, coupling, min_distance, limit_margin}. ``coupling`` is the term as train_cdmp.field_map makes it:
+the joint-space J^+ p_x (rad) for ``joint``, the xi-space (J D)^+ p_x (1) for ``tanh``.
 """
 
 from __future__ import annotations
@@ -84,6 +85,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                 n_steps=n_steps,
                 damping=spec.damping,
                 pinv_damping=spec.pinv_damping,
+                field_map=spec.field_map,
             )
         except dmp_core.DivergenceError as err:
             shown = ", ".join(f"{k}={v:g}" for k, v in params.model_dump().items())
@@ -100,7 +102,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                 f"{group}/xid": Data(out.xid[0], "1/s"),
                 f"{group}/x": Data(x[0], "m"),
                 f"{group}/xd": Data(xd[0], "m/s"),
-                f"{group}/coupling": Data(out.coupling[0], "rad"),
+                f"{group}/coupling": Data(out.coupling[0], "rad" if spec.field_map == "joint" else "1"),
                 f"{group}/min_distance": Data(np.float64(distance.min()), "m"),
                 f"{group}/limit_margin": Data(margin, "rad"),
             }
