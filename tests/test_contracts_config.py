@@ -178,6 +178,7 @@ BOUNDS = [
     ("arm", "learn_hyper.heldout", "1", "0", f"learn_hyper.heldout: {GE} 1"),
     ("arm", "learn_hyper.heldout", "10000", "10001", f"learn_hyper.heldout: {LE} 10000"),
     ("arm", "learn_hyper.probe_every", "1", "0", f"learn_hyper.probe_every: {GE} 1"),
+    ("arm", "learn_hyper.temperature", repr(TINY), "0", f"learn_hyper.temperature: {GT} 0"),
     ("arm", "control.horizon", "1", "0", f"control.horizon: {GE} 1"),
     ("arm", "control.horizon", "80", "81", f"control.horizon: {LE} 80"),
     ("arm", "control.full.control_weight", repr(TINY), "0", f"control.full.control_weight: {GT} 0"),
@@ -389,7 +390,7 @@ ARM_DEFAULTS = {
     "learn_hyper": {
         "runs": 5, "initial": 20, "trials": 800, "ridge": 0.5, "bandwidth": 0.02, "region": [0.05, 0.05, 0.05],
         "gamma_range": [300.0, 30000.0], "beta_range": [0.5, 10.0], "exploration": 0.3, "penalty": 20.0,
-        "margin": 0.01, "landscape": 40, "heldout": 50, "probe_every": 20,
+        "margin": 0.01, "landscape": 40, "heldout": 50, "probe_every": 20, "weights": "cost", "temperature": 1.0,
     },
     "control": {
         "horizon": 10, "precision": "full", "full": {"control_weight": 1e-2},
