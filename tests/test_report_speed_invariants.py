@@ -7,8 +7,10 @@ matplotlib upgrade that breaks one of them fails here rather than changing a fig
 
 from __future__ import annotations
 
+import ast
 import io
 import os
+from pathlib import Path
 
 import matplotlib
 
@@ -31,11 +33,23 @@ def _pixels(png: bytes) -> np.ndarray:
 
 
 def _both_ways(monkeypatch, function, *args) -> tuple[bytes, bytes]:
-    """(fast, exact): the figure drawn by drawing's path and by matplotlib's own."""
+    """(fast, exact): the figure drawn by drawing's path and by matplotlib's own. Each axes and its
+    title must end where matplotlib's own path puts them, to the bit (recorded as the figure is
+    closed): a layout a rounding away would draw the same pixels only most of the time."""
+    placed = []
+    close = plt.close
+
+    def recording_close(fig):
+        placed.append([(tuple(ax.get_position().bounds), ax.title.get_position()) for ax in fig.axes])
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", recording_close)
     fast = function(*args)
     monkeypatch.setattr(drawing, "EXACT", True)
     exact = function(*args)
     monkeypatch.setattr(drawing, "EXACT", False)
+    monkeypatch.setattr(plt, "close", close)
+    assert placed[0] == placed[1]
     return fast, exact
 
 
@@ -112,17 +126,63 @@ def test_an_offset_text_that_only_the_drawing_brings_up_still_moves_the_title(mo
     assert np.array_equal(_pixels(fast), _pixels(exact))
 
 
-def test_layout_and_drawing_leave_no_override_on_the_figure():
+def test_an_offset_text_that_only_the_layout_brings_up_still_moves_the_title(monkeypatch):
+    def figure(check=False):
+        fig, ax = plt.subplots(figsize=(3, 1.94), dpi=DPI)
+        ax.plot([0, 1], [32.976, 32.976 + 0.0227])  # (found by trying: the layout adds a y tick, and the offset with it)
+        ax.set_title("a title wide enough to reach the offset text", fontsize=8)
+        fig.legend(["a"], loc="lower center")
+        if check:  # the premise: no offset text at the figure's first size, one at its laid-out size
+            renderer = fig.canvas.get_renderer()
+            ax.yaxis.get_tightbbox(renderer)
+            assert not ax.yaxis.get_offset_text().get_text()
+        drawing.tight_layout(fig, rect=(0, 0.15, 1, 1))
+        if check:
+            ax.yaxis.get_tightbbox(renderer)
+            assert ax.yaxis.get_offset_text().get_text()
+        return drawing.png(fig)
+
+    figure(check=True)
+    fast, exact = _both_ways(monkeypatch, figure)
+    assert np.array_equal(_pixels(fast), _pixels(exact))
+
+
+def test_the_layout_leaves_the_figure_as_it_was_but_for_the_axes_positions():
     fig, axes = plt.subplots(1, 2, dpi=DPI)
     axes[0].plot([1, 2])
     axes[0].set_title("t")
+    axes[1].set_yscale("log")
+    axes[1].plot([1, 300])
+    axes[1].set_title("log")
     twin = axes[1].twinx()
+    every = (*axes, twin)
+
+    def state():
+        return ([(axis.major.locator, axis.major.formatter, axis.minor.locator, axis.minor.formatter)
+                 for ax in every for axis in (ax.xaxis, ax.yaxis)],
+                [(ax.get_title(), ax.title.get_position(), list(ax.get_children())) for ax in every])
+
+    before = state()
     drawing.tight_layout(fig, rect=(0, 0.05, 1, 1))
-    for ax in (*axes, twin):
-        assert not {"get_tightbbox", "_update_title_position"} & set(vars(ax))
-        assert "_update_ticks" not in vars(ax.xaxis) and "_update_ticks" not in vars(ax.yaxis)
-    drawing.png(fig)
-    assert not any("_update_title_position" in vars(ax) or "_update_ticks" in vars(ax.yaxis) for ax in (*axes, twin))
+    after = state()
+    assert all(a is b for old, new in zip(before[0], after[0]) for a, b in zip(old, new))  # the tickers' own again
+    assert before[1] == after[1]  # titles as they were, no stand-in left among the children
+    assert not any("get_tightbbox" in vars(ax) for ax in every)
+    plt.close(fig)
+
+
+def test_the_report_code_uses_no_private_attribute_of_matplotlib_or_any_dependency():
+    """No ``x._name`` (but the standard library's ``os._exit``) in the report package or in the
+    sweep summary's figures: an upgrade may rename or drop a private name without notice."""
+    root = Path(__file__).resolve().parents[1]
+    files = sorted((root / "pipeline" / "report").glob("*.py")) + [root / "pipeline" / "experiments" / "summary.py"]
+    private = []
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                if not (node.attr == "_exit" and isinstance(node.value, ast.Name) and node.value.id == "os"):
+                    private.append(f"{path.relative_to(root)}:{node.lineno}: .{node.attr}")
+    assert private == []
 
 
 def test_figures_drawn_in_several_processes_are_the_bytes_drawn_in_one():
