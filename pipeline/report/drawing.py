@@ -20,7 +20,8 @@ What is repeated, per figure of a report, and what is done instead:
   empty box at its label's place (of which the union takes the ends) and its mark's length on
   the spine (the same for every tick of its kind).
 - ``tight_layout`` with a ``rect`` measures every axes twice at the same positions (once for the
-  margins, again inside the rect); the second measurement is the first's, unless the axes moved.
+  margins, again inside the rect); the second measurement is the first's, unless the axes moved
+  (each axes' public ``get_tightbbox``, which the layout calls, is wrapped for the call).
 - An axes with a title measures its y axis once more in every pass, to move the title above an
   offset text or top tick labels. Where there is none and the title clears the axes' top edge,
   matplotlib leaves it at the top (y = 1). There, a layout pass measures instead a stand-in for
