@@ -37,10 +37,14 @@ def stage_code(module: str, root: Path | None = None) -> dict[str, str]:
     root = ROOT if root is None else root
     cache = _Cache(root / PACKAGE / "__pycache__" / "lamic-code.json")
     seen: dict[str, str] = {}
+    looked_up: set[str] = set()  # dotted names already resolved: most imports name a known module
     todo = [f"{PACKAGE}.stages.{module}"]
     while todo:
         name = todo.pop()
         for dotted in _with_packages(name):
+            if dotted in looked_up:
+                continue
+            looked_up.add(dotted)
             path = _module_file(root, dotted)
             rel = path.relative_to(root).as_posix() if path else None
             if rel is None or rel in seen:
