@@ -26,7 +26,7 @@ STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)
 STAGES_icub_transport := $(ARM_STAGES)
 
-.PHONY: install test reproduce reproduce-sweeps compare baseline gate sensitivity mutants bench clean
+.PHONY: install test reproduce reproduce-sweeps compare baseline gate seeds sensitivity mutants bench clean
 
 $(STAMP): pyproject.toml requirements.lock
 	@echo "installing lamic and its dependencies into $(VENV) from requirements.lock (a few minutes the first time)"
@@ -95,6 +95,21 @@ baseline: $(STAMP)
 # The gate's two powers: an unseen seed passes compare, planted regressions fail it (minutes)
 gate: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m gate
+
+# The arm over ten seeds (issue 22): the shipped default and the paper's reading as printed
+# (configs/icub_transport_paper.yaml: field_map joint, weights cost), each with report.seeds 0-9
+# (`lamic run` brings the companion runs up to date), then one page of both, the acceptance
+# included, in reports/icub_transport/seeds.md. Not part of `make reproduce`, which keeps 5 seeds
+# for its 90 s budget. About 6 minutes on 2 cores from an empty folder.
+SEED_LIST ?= [0,1,2,3,4,5,6,7,8,9]
+SEED_RUNS ?= icub_transport icub_transport_paper
+seeds: $(STAMP)
+	@for run in $(SEED_RUNS); do \
+		$(LAMIC) run -c configs/$$run.yaml $(Q) --set 'report.seeds=$(SEED_LIST)' || exit $$?; \
+	done
+	$(BIN)/python -m pipeline.experiments.seeds $(SEED_RUNS) > reports/icub_transport/seeds.md.tmp
+	mv reports/icub_transport/seeds.md.tmp reports/icub_transport/seeds.md
+	@echo "written: reports/icub_transport/seeds.md"
 
 # learn-hyper's sensitivity to its settings (issue 10): each setting changed ONE at a time from
 # the shipped config, over seeds SENS_SEEDS, up to learn-hyper, one job at a time; then one

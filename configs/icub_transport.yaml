@@ -68,7 +68,20 @@ train_cdmp:
   dt: 0.04               # choice: 200 integration steps over the 8 s movement
   damping: 1.0e-2        # tanh-space damping of the field's map near a joint limit
   limit_margin: 0.01     # a fused trajectory closer than this to a limit is pulled inside
-  pinv_damping: 1.0e-3   # m; damping of J^+ in the Cartesian-to-joint map of the field
+  # How the Cartesian field p_x enters tanh space (README, "The field map"). tanh: through the
+  # tanh coordinates' Jacobian, p_xi = J_xi^T (J_xi J_xi^T + mu^2 I)^-1 p_x with J_xi = J D, the
+  # literal reading of "modifications exerted in tanh space" (Algorithm 2), which never pushes a
+  # joint that sits near its limit (D -> 0 there). joint: D^+ J^+ p_x, as built before issue 22.
+  field_map: tanh
+  # Choice: mu = 0.01 m per unit xi, from the measured singular values of J_xi along the path
+  # without a field (train-cdmp stores them): the smallest one is 0.0157-0.0159 at its minimum and
+  # 0.028-0.031 at its median on seeds 0-4 (0.029-0.030 at the obstacle). mu below that minimum
+  # passes every direction the unperturbed motion uses (sigma^2 / (sigma^2 + mu^2) >= 0.71 at the
+  # minimum, >= 0.89 at the median) and damps only directions that collapse under 1 cm per unit
+  # xi (the arm straightening, a joint pinned at its limit), capping the gain at 1 / (2 mu) = 50.
+  # The report's field-map table and learn-hyper's landscape under both maps show what it leaves.
+  tanh_pinv_damping: 1.0e-2
+  pinv_damping: 1.0e-3   # m; the joint map's damping of J^+ (the paper config executes that map)
   fields:
     fajen:               # the paper's field for the arm
       gamma: 1260.0      # the paper's learned value, used by this reproduction
@@ -93,6 +106,13 @@ learn_hyper:
   # its landscape at 0, 0.5, 1 and 2 cm (crkr.h5 landscape/margin/*) to show what the choice moves.
   margin: 0.01
   landscape: 40          # the issue's minimum: a 40 x 40 log grid of (gamma, beta) at the paper's obstacle
+  # How a sample's cost c enters CrKR's C = diag(w). Both are learned on the same random draws and
+  # reported side by side; this one is executed. cost: eq. (25) as printed, w = c. reward: the
+  # reward-weighted CrKR of Kober et al. (2012), w = exp(c / T): with w = c the ridge of a sample
+  # grows only linearly with its cost and the greedy mean stays at the prior (3000, 2.24) whatever
+  # the landscape says (issue 22).
+  weights: reward
+  temperature: 2.0
   heldout: 50            # choice: greedy rollouts at held-out obstacles per run
 
 # Minimal intervention control (26)-(31), run in both readings of the precision on the same

@@ -194,6 +194,13 @@ class UrdfArm(Robot):
         self._offset = np.asarray(base_xyz, dtype=float)
         self.chain = self._revolute_chain()
 
+    @property
+    def shoulder(self) -> np.ndarray:
+        """The world position of the first moving joint's origin (on the arm, its shoulder), m:
+        it sits on the root link, so no joint moves it."""
+        model = self._model
+        return self._rotation @ model.jointPlacements[1].translation + self._offset
+
     def _revolute_chain(self) -> Chain | None:
         """The reduced model as a core.chain.Chain with the base folded in, or None if a joint
         is not revolute (the compiled rollout kernel handles revolute joints only)."""

@@ -149,6 +149,7 @@ BOUNDS = [
     ("arm", "train_cdmp.damping", repr(TINY), "0", f"train_cdmp.damping: {GT} 0"),
     ("arm", "train_cdmp.limit_margin", repr(TINY), "0", f"train_cdmp.limit_margin: {GT} 0"),
     ("arm", "train_cdmp.pinv_damping", repr(TINY), "0", f"train_cdmp.pinv_damping: {GT} 0"),
+    ("arm", "train_cdmp.tanh_pinv_damping", repr(TINY), "0", f"train_cdmp.tanh_pinv_damping: {GT} 0"),
     ("arm", "train_cdmp.fields.fajen.gamma", "0", repr(BELOW0), f"train_cdmp.fields.fajen.gamma: {GE} 0"),
     ("arm", "train_cdmp.fields.fajen.beta", repr(TINY), "0", f"train_cdmp.fields.fajen.beta: {GT} 0"),
     ("arm-khatib", "train_cdmp.fields.khatib.eta", "0", repr(BELOW0), f"train_cdmp.fields.khatib.eta: {GE} 0"),
@@ -390,7 +391,8 @@ ARM_DEFAULTS = {
     "learn_hyper": {
         "runs": 5, "initial": 20, "trials": 800, "ridge": 0.5, "bandwidth": 0.02, "region": [0.05, 0.05, 0.05],
         "gamma_range": [300.0, 30000.0], "beta_range": [0.5, 10.0], "exploration": 0.3, "penalty": 20.0,
-        "margin": 0.01, "landscape": 40, "heldout": 50, "probe_every": 20, "weights": "cost", "temperature": 1.0,
+        "margin": 0.01, "landscape": 40, "heldout": 50, "probe_every": 20, "weights": "reward", "temperature": 2.0,
+        "greedy": "mean",
     },
     "control": {
         "horizon": 10, "precision": "full", "full": {"control_weight": 1e-2},
@@ -421,7 +423,8 @@ def test_arm_keys_left_out_validate_to_their_documented_defaults(tmp_path):
     drop = {
         "robot": ["model", "joints", "frame", "base_xyz", "base_rpy", "locked"],
         "demos": ["count", "duration", "dt", "via_at", "deviation", "duration_spread", "warp", "noise", "velocity_noise", "margin"],
-        "train_cdmp": ["n_basis", "alpha", "kp", "ridge", "dt", "damping", "limit_margin", "pinv_damping"],
+        "train_cdmp": ["n_basis", "alpha", "kp", "ridge", "dt", "damping", "limit_margin", "pinv_damping", "field_map",
+                       "tanh_pinv_damping"],
         "obstacle": ["safety_radius"],
         "run": ["seed"],
     }
@@ -438,7 +441,7 @@ def test_arm_keys_left_out_validate_to_their_documented_defaults(tmp_path):
     train = section_dump(cfg, ("train_cdmp",))["train_cdmp"]
     assert {k: train[k] for k in [*drop["train_cdmp"], "kv"]} == {
         "n_basis": 40, "alpha": 4.0, "kp": 1600.0, "ridge": 1e-8, "dt": 0.04, "damping": 1e-2, "limit_margin": 0.01,
-        "pinv_damping": 1e-3, "kv": None,
+        "pinv_damping": 1e-3, "field_map": "tanh", "tanh_pinv_damping": 1e-2, "kv": None,
     }
     assert cfg.train_cdmp.damping_gain == 80.0  # critical damping 2 sqrt(1600)
     assert cfg.train_cdmp.fields.fajen.cutoff is False

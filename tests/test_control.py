@@ -75,7 +75,17 @@ def test_the_executed_reading_is_at_the_top_level_and_the_other_can_be_chosen(ic
 def test_verdict_rows_name_their_reading_and_match_the_stored_statistics(icub_control):
     with control_h5(icub_control) as f:
         rows = [verdicts.from_json(v) for v in json.loads(f.attrs["verdicts"])]
-        assert len(rows) == 8
+        assert len(rows) == 10
+        # each CrKR weighting's learned policy executed, its closest approach judged against r
+        per_weighting = {v.variant: v for v in rows if v.variant}
+        assert sorted(per_weighting) == ["cost", "reward"]
+        metrics = json.loads(f.attrs["metrics"])
+        shipped = load_config(REPO / ICUB)
+        obstacle = np.asarray(shipped.obstacle.position, dtype=float)
+        for w, row in per_weighting.items():
+            closest = float(np.min(np.linalg.norm(f[f"weights/{w}/x"][()] - obstacle, axis=1)))
+            assert row.value == closest and metrics[f"crkr_{w}_executed_min_distance"] == [closest, "m"]
+        np.testing.assert_array_equal(f[f"weights/{shipped.learn_hyper.weights}/x"][()], f["x"][()])  # the motion tracked is that one's
         for r in READINGS:
             own = [v for v in rows if f"({r} reading)" in v.claim]
             assert len(own) == 4 and all(v.verdict in (verdicts.HOLDS, verdicts.FAILS) for v in own)

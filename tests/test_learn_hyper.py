@@ -97,8 +97,9 @@ def test_heldout_obstacles_are_split_by_the_path_without_a_field(crkr):
 def test_the_verdict_rows_are_stored_and_agree_with_the_numbers(crkr):
     data, attrs = crkr
     rows = [from_json(r) for r in json.loads(attrs["verdicts"])]
-    assert len(rows) == 5
-    by_claim = {r.claim: r for r in rows}
+    assert len(rows) == 10 and sorted({r.variant for r in rows}) == ["cost", "reward"]
+    by_claim = {r.claim: r for r in rows if r.variant == attrs["weights"]}
+    assert len(by_claim) == 5
     regret_row = by_claim["the learned policy reaches the landscape's optimum"]
     assert regret_row.value == pytest.approx(np.median(data["greedy/regret"])) and regret_row.threshold == REGRET
     assert regret_row.verdict == (HOLDS if regret_row.value <= REGRET else "fails")
@@ -130,7 +131,7 @@ def test_the_median_run_is_stored_once_and_is_the_one_the_metrics_and_the_verdic
     assert isinstance(run, (int, np.integer)) and run == int(np.argsort(cost)[cost.shape[0] // 2])
     distance = float(data["greedy/min_distance"][run])
     assert json.loads(attrs["metrics"])["greedy_min_distance"] == [distance, "m"]
-    rows = {r.claim: r for r in (from_json(r) for r in json.loads(attrs["verdicts"]))}
+    rows = {r.claim: r for r in (from_json(r) for r in json.loads(attrs["verdicts"])) if r.variant == attrs["weights"]}
     assert rows["the learned policy's CDMP rollout keeps the safety radius at the paper's obstacle"].value == distance
 
 
@@ -140,3 +141,34 @@ def test_the_greedy_paths_stored_are_the_rollouts_their_scores_were_taken_of(crk
     x = data["greedy/x"]
     assert x.shape[0] == data["greedy/q"].shape[0] == data["greedy/qd"].shape[0] == data["greedy/cost"].shape[0]
     np.testing.assert_array_equal(np.min(np.linalg.norm(x - obstacle, axis=2), axis=1), data["greedy/min_distance"])
+
+
+def test_both_weightings_learn_from_the_same_draws_and_the_executed_one_fills_the_top_level(crkr):
+    data, attrs = crkr
+    by_weights = json.loads(attrs["by_weights"])
+    assert sorted(by_weights) == ["cost", "reward"] and attrs["weights"] in by_weights
+    mine = f"weights/{attrs['weights']}"
+    for key in ("greedy/action", "greedy/cost", "greedy/regret", "greedy/q", "heldout/min_distance"):
+        np.testing.assert_array_equal(data[f"{mine}/{key}"], data[key])
+    # the same draws: the initial samples are scored alike, so the first greedy probe differs only
+    # by the weights the initial samples got, and the held-out obstacles are the same
+    other = f"weights/{'cost' if attrs['weights'] == 'reward' else 'reward'}"
+    assert data[f"{other}/heldout/min_distance"].shape == data["heldout/min_distance"].shape
+    assert not np.array_equal(data[f"{other}/greedy/action"], data["greedy/action"])
+    metrics = json.loads(attrs["metrics"])
+    for w, summary in by_weights.items():
+        np.testing.assert_allclose(summary["regret_median"], np.median(data[f"weights/{w}/greedy/regret"]))
+        assert metrics[f"crkr_{w}_regret_median"] == [summary["regret_median"], "1"]
+        cost = data[f"weights/{w}/greedy/cost"]
+        assert summary["median_run"] == int(np.argsort(cost)[cost.shape[0] // 2])
+
+
+def test_the_landscape_is_surveyed_under_both_field_maps(crkr):
+    data, attrs = crkr
+    metrics = json.loads(attrs["metrics"])
+    np.testing.assert_array_equal(data[f"landscape/maps/{attrs['field_map']}/cost"], data["landscape/cost"])
+    for m in ("joint", "tanh"):
+        d, flung = data[f"landscape/maps/{m}/min_distance"], data[f"landscape/maps/{m}/saturated"] > 0
+        assert metrics[f"landscape_{m}_safe_cells"] == [int(np.sum((d >= SAFETY) & ~flung)), "1"]
+    # the maps differ: the same grid, another way into tanh space
+    assert not np.array_equal(data["landscape/maps/joint/min_distance"], data["landscape/maps/tanh/min_distance"])

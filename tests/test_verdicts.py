@@ -53,7 +53,22 @@ def test_a_claim_holds_over_seeds_when_it_holds_on_enough_of_them():
     assert over_seeds(rows([1, 1, 1, 1, -1])).verdict == HOLDS  # 4 of 5 = SEED_SHARE
     assert over_seeds(rows([1, 1, 1, -1, -1])).verdict == FAILS
     three_of_four = over_seeds(rows([1, 1, 1, math.nan]))  # an undecided seed does not hold
-    assert three_of_four.value == 0.75 and three_of_four.verdict == FAILS and three_of_four.n == 4
+    assert three_of_four.value == 3 and three_of_four.threshold == 4 and three_of_four.verdict == FAILS and three_of_four.n == 4
+    # 80 % of 15 seeds is 12, though 0.8 * 15 is 12.000000000000002 in floating point
+    assert over_seeds(rows([1] * 12 + [-1] * 3)).verdict == HOLDS
+
+
+def test_over_seeds_keeps_variants_apart_and_a_variant_table_pairs_them():
+    row = lambda v, variant: judge("c", "s", v, ">", 0.0, 5, variant=variant)  # noqa: E731
+    with pytest.raises(ValueError, match="variant"):
+        over_seeds([row(1, "cost"), row(1, "reward")])
+    cost, reward = over_seeds([row(1, "cost"), row(-1, "cost")]), over_seeds([row(1, "reward"), row(1, "reward")])
+    assert (cost.variant, cost.verdict, reward.variant, reward.verdict) == ("cost", FAILS, "reward", HOLDS)
+    header, table = verdicts.variant_table([cost, reward, judge("d", "s", 1, ">", 0, 3, variant="cost")],
+                                           ("cost", "reward"), {"cost": "C"})
+    assert header[-4:] == ["C: value", "C: verdict", "reward: value", "reward: verdict"]
+    assert table[0][-4:] == ["1 seeds", FAILS, "2 seeds", HOLDS] and table[0][3] == "2 / 2"
+    assert table[1][-2:] == ["—", "—"]  # a claim one variant does not judge
 
 
 def test_over_seeds_refuses_rows_of_different_claims():

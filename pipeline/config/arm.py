@@ -174,9 +174,10 @@ class ArmTrainCdmp(DmpSection):
     """The arm's constrained DMP in tanh space, reproduced without and with one Cartesian field.
 
     ``limit_margin`` (rad): a fused trajectory closer than this to a joint limit is pulled inside,
-    with a warning. ``field_map``: how the Cartesian field reaches tanh space (core.cdmp): ``joint``
-    is D^+ J^+ p_x, ``tanh`` is (J D)^+ p_x. ``pinv_damping``: damping mu of that pseudo-inverse, m
-    for ``joint`` (of J^+), m per unit xi for ``tanh`` (of (J D)^+).
+    with a warning. ``field_map``: how the Cartesian field reaches tanh space (core.cdmp): ``tanh``
+    is (J D)^+ p_x, the pseudo-inverse of the tanh coordinates' Jacobian J_xi = J D, damped by
+    ``tanh_pinv_damping`` (m per unit xi); ``joint`` is D^+ J^+ p_x, with J^+ damped by
+    ``pinv_damping`` (m). Each map has its own damping, so that both can be computed side by side.
     """
 
     n_basis: Annotated[int, Field(ge=2, le=500)] = 40
@@ -184,8 +185,13 @@ class ArmTrainCdmp(DmpSection):
     dt: Length = 0.04
     damping: Positive = 1e-2
     limit_margin: Length = 0.01
-    field_map: Literal["joint", "tanh"] = "joint"
+    field_map: Literal["joint", "tanh"] = "tanh"
     pinv_damping: Positive = 1e-3
+    tanh_pinv_damping: Positive = 1e-2
+
+    def map_damping(self, field_map: str | None = None) -> float:
+        """The damping of the pseudo-inverse of ``field_map`` (this section's own by default)."""
+        return self.tanh_pinv_damping if (field_map or self.field_map) == "tanh" else self.pinv_damping
     fields: Fields
 
     @model_validator(mode="after")
@@ -213,7 +219,9 @@ class LearnHyper(Section):
     drawn from the same region test the final policies; every ``probe_every`` trials the greedy
     policy is also scored at the paper's obstacle, for the learning curve. ``weights``: how a
     sample's cost c enters CrKR's C = diag(w) (core.learning.sample_weights): ``cost`` is eq. (25) as
-    printed, w = c; ``reward`` is w = exp(c / ``temperature``) (Kober et al. 2012).
+    printed, w = c; ``reward`` is w = exp(c / ``temperature``) (Kober et al. 2012). Both are
+    learned on the same draws and reported; ``weights`` is the one control executes. ``greedy``:
+    the executed policy, CrKR's ``mean`` or the ``local_best`` stored sample (core.learning.greedy_actions).
     """
 
     runs: Annotated[int, Field(ge=1, le=100)] = 5
@@ -230,8 +238,9 @@ class LearnHyper(Section):
     landscape: Annotated[int, Field(ge=5, le=400)] = 40
     heldout: Annotated[int, Field(ge=1, le=10_000)] = 50
     probe_every: Annotated[int, Field(ge=1, le=10_000)] = 20
-    weights: Literal["cost", "reward"] = "cost"
-    temperature: Positive = 1.0
+    weights: Literal["cost", "reward"] = "reward"
+    temperature: Positive = 2.0
+    greedy: Literal["mean", "local_best"] = "mean"
 
     @model_validator(mode="after")
     def _ranges(self):

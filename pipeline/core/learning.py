@@ -40,6 +40,7 @@ import numpy as np
 from pipeline.core.crkr import Crkr
 
 WEIGHTS = ("cost", "reward")
+GREEDY = ("mean", "local_best")
 Evaluate = Callable[[np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
 Track = Callable[[Iterable[int], int], Iterable[int]]
 
@@ -65,6 +66,9 @@ class Settings:
         How a sample's cost enters C (``sample_weights``).
     temperature : float
         T of the ``reward`` weights, in the cost's unit; > 0.
+    greedy : {"mean", "local_best"}
+        The greedy policy (``greedy_actions``): CrKR's mean (24), or the cheapest stored sample
+        within one bandwidth of the state.
     """
 
     runs: int
@@ -81,6 +85,7 @@ class Settings:
     high: np.ndarray
     weights: str = "cost"
     temperature: float = 1.0
+    greedy: str = "mean"
 
     def __post_init__(self):
         for name in ("centre", "region", "low", "high"):
@@ -90,6 +95,8 @@ class Settings:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.weights not in WEIGHTS:
             raise ValueError(f"weights must be one of {', '.join(WEIGHTS)}, got {self.weights!r}")
+        if self.greedy not in GREEDY:
+            raise ValueError(f"greedy must be one of {', '.join(GREEDY)}, got {self.greedy!r}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
 
@@ -194,7 +201,7 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
             policy.add(states[r, i], actions[r, i], weight[r, i])
 
     def greedy_at_centre():
-        actions_now = np.stack([p.predict(centre[None])[0][0] for p in policies])
+        actions_now = np.stack([greedy_actions(p, centre[None], s.greedy)[0] for p in policies])
         return actions_now, evaluate(np.tile(centre, (runs, 1)), actions_now)
 
     probes, probe_costs = [], []
@@ -219,7 +226,7 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
     probes.append(n_trials)
     probe_costs.append(greedy_scores["cost"])
     heldout = centre + streams[runs].uniform(-region, region, size=(s.heldout, dim))
-    heldout_actions = np.stack([p.predict(heldout)[0] for p in policies])  # (R, H, 2)
+    heldout_actions = np.stack([greedy_actions(p, heldout, s.greedy) for p in policies])  # (R, H, 2)
     held = evaluate(np.tile(heldout, (runs, 1)), heldout_actions.reshape(-1, 2))
     return Learning(
         state=states,
@@ -234,6 +241,26 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
         heldout_action=heldout_actions,
         heldout={name: np.asarray(values).reshape(runs, -1) for name, values in held.items()},
     )
+
+
+def greedy_actions(policy: Crkr, states: np.ndarray, rule: str) -> np.ndarray:
+    """A learned policy's greedy actions at states (m, d), shape (m, 2).
+
+    ``mean`` is CrKR's mean (24). ``local_best`` is the action of the cheapest stored sample
+    within one kernel bandwidth of each state, CrKR's mean where no sample is that near: where
+    the cost landscape splits into two basins (an obstacle dead ahead, passed on either side),
+    the kernel's mean averages actions across the split and may land between the basins, while
+    the best nearby sample sits in one of them. A sample's C entry is a monotone function of its
+    cost under either weighting, so the cheapest is the one of least entry.
+    """
+    mean, _ = policy.predict(states)
+    if rule == "mean" or policy.n == 0:
+        return mean
+    n = policy.n
+    distance = np.linalg.norm(np.asarray(states, dtype=float)[:, None, :] - policy.states[None, :n], axis=2)  # (m, n)
+    near = distance <= policy.bandwidth
+    best = np.argmin(np.where(near, policy.costs[None, :n], np.inf), axis=1)
+    return np.where(near.any(axis=1)[:, None], policy.actions[best], mean)
 
 
 def sample_weights(costs: np.ndarray, weights: str, temperature: float) -> np.ndarray:

@@ -161,3 +161,40 @@ def figure8(
         a.grid(alpha=0.3, which="both")
     tight_layout(fig)
     return png(fig)
+
+
+def fig_field_maps(gamma: np.ndarray, beta: np.ndarray, maps: dict, executed: str, safety: float, dpi: int) -> bytes:
+    """The closest approach over (γ, β) at the paper's obstacle under each field map, side by side:
+    where the field keeps the safety radius, and where it flings the arm against a joint limit.
+
+    Parameters
+    ----------
+    gamma, beta : ndarray, shape (G0,), (G1,)
+    maps : dict of str to (min_distance, saturated), each ndarray (G0, G1)
+        Per field map (crkr.h5 landscape/maps/<map>/*): d_min in m, 1 for a saturated rollout.
+    executed : str
+        The map the run executes (its panel's title says so).
+    safety : float
+        r, m: the d_min = r contour and the count of unsaturated cells keeping it.
+    """
+    g, b = np.meshgrid(gamma, beta, indexing="ij")
+    fig, axes = plt.subplots(1, len(maps), figsize=(6.0 * len(maps), 5.4), dpi=dpi, sharey=True, squeeze=False)
+    top = 1e3 * max(float(np.max(d)) for d, _ in maps.values())
+    for ax, (name, (distance, saturated)) in zip(axes[0], maps.items()):
+        flung = np.asarray(saturated) > 0
+        filled = ax.contourf(g, b, 1e3 * np.asarray(distance), levels=np.linspace(0.0, top, 21), cmap="magma")
+        resolved = np.ma.masked_where(flung, 1e3 * np.asarray(distance))
+        if resolved.count() and resolved.min() < 1e3 * safety < resolved.max():
+            ax.contour(g, b, resolved, levels=[1e3 * safety], colors="c", linewidths=1.6)
+        if np.any(flung) and not np.all(flung):
+            ax.contourf(g, b, flung.astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+            ax.contour(g, b, flung.astype(float), levels=[0.5], colors="w", linewidths=0.8)
+        keeping = int(np.sum((np.asarray(distance) >= safety) & ~flung))
+        ax.set_title(f"{name} map{' (executed)' if name == executed else ''}: {keeping} of {flung.size} cells\n"
+                     f"keep r = {1e3 * safety:g} mm unsaturated (hatched: saturated)", fontsize=10)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("γ (s)")
+    axes[0][0].set_ylabel("β (1/rad)")
+    fig.colorbar(filled, ax=axes[0].tolist(), label="closest approach to the obstacle (mm); cyan: d_min = r")
+    return png(fig)

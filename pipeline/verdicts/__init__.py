@@ -64,6 +64,9 @@ class Verdict:
     verdict : str
         holds, fails or undecided.
     unit : str
+    variant : str
+        Which of several computations of the same claim this row judges (e.g. the CrKR weighting
+        ``cost`` or ``reward``), "" where a claim is judged once. Reports give a variant a column.
     """
 
     claim: str
@@ -74,6 +77,7 @@ class Verdict:
     n: int
     verdict: str
     unit: str = ""
+    variant: str = ""
 
     def row(self) -> list[str]:
         """claim, statistic, value, threshold, n, verdict as text cells."""
@@ -90,7 +94,8 @@ class Verdict:
 HEADER = ["claim", "statistic", "value", "threshold", "n", "verdict"]
 
 
-def judge(claim: str, statistic: str, value: float, op: str, threshold: float, n: int, *, min_n: int = 1, unit: str = "") -> Verdict:
+def judge(claim: str, statistic: str, value: float, op: str, threshold: float, n: int, *, min_n: int = 1, unit: str = "",
+          variant: str = "") -> Verdict:
     """The verdict of ``value op threshold`` on ``n`` samples; undecided if value is not finite or
     n < min_n."""
     if op not in _OPS:
@@ -100,21 +105,46 @@ def judge(claim: str, statistic: str, value: float, op: str, threshold: float, n
         verdict = UNDECIDED
     else:
         verdict = HOLDS if _OPS[op](value, threshold) else FAILS
-    return Verdict(claim, statistic, value, op, float(threshold), int(n), verdict, unit)
+    return Verdict(claim, statistic, value, op, float(threshold), int(n), verdict, unit, variant)
 
 
 def over_seeds(per_seed: list[Verdict]) -> Verdict:
-    """The claim over seeds: the share of seeds on which it holds, against SEED_SHARE.
+    """The claim over seeds: the number of seeds on which it holds, against SEED_SHARE of them.
 
-    Every element must be the same claim and statistic; undecided seeds count as not holding.
+    Every element must be the same claim, statistic and variant; undecided seeds count as not
+    holding. The row's value is that number of seeds, its n the seeds judged.
     """
     if not per_seed:
         raise ValueError("over_seeds needs at least one verdict")
     first = per_seed[0]
-    if any((v.claim, v.statistic) != (first.claim, first.statistic) for v in per_seed):
-        raise ValueError("over_seeds needs verdicts of one claim and statistic")
-    share = sum(v.verdict == HOLDS for v in per_seed) / len(per_seed)
-    return judge(first.claim, f"share of seeds where {first.statistic} {first.op} {first.threshold:.4g}", share, ">=", SEED_SHARE, len(per_seed))
+    if any((v.claim, v.statistic, v.variant) != (first.claim, first.statistic, first.variant) for v in per_seed):
+        raise ValueError("over_seeds needs verdicts of one claim, statistic and variant")
+    holding = sum(v.verdict == HOLDS for v in per_seed)
+    return judge(first.claim, f"seeds where {first.statistic} {first.op} {first.threshold:.4g}", holding, ">=",
+                 needed_seeds(SEED_SHARE, len(per_seed)), len(per_seed), unit="seeds", variant=first.variant)
+
+
+def needed_seeds(share: float, n: int) -> int:
+    """The fewest of n seeds that make ``share`` of them (80 % of 15 is 12, though 0.8 * 15 is
+    12.000000000000002 in floating point)."""
+    return math.ceil(round(share * n, 9))
+
+
+def variant_table(rows: list[Verdict], variants: tuple[str, ...], labels: dict[str, str]) -> tuple[list[str], list[list[str]]]:
+    """The rows judged once per variant as one table, a claim per row and a (value, verdict) pair of
+    columns per variant (headed by ``labels``); (header, rows)."""
+    by_claim: dict[tuple[str, str], dict[str, Verdict]] = {}
+    for row in rows:
+        by_claim.setdefault((row.claim, row.statistic), {})[row.variant] = row
+    header = ["claim", "statistic", "threshold", "n", *(f"{labels.get(v, v)}: {c}" for v in variants for c in ("value", "verdict"))]
+    table = []
+    for (claim, statistic), cells in by_claim.items():
+        any_row = next(iter(cells.values()))
+        out = [claim, statistic, any_row.row()[3], " / ".join(str(cells[v].n) if v in cells else "—" for v in variants)]
+        for v in variants:
+            out += cells[v].row()[2:6:3] if v in cells else ["—", "—"]
+        table.append(out)
+    return header, table
 
 
 def from_json(data: dict) -> Verdict:

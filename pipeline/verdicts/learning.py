@@ -3,6 +3,8 @@ HELDOUT_SAFE of pipeline.verdicts."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from pipeline.verdicts import HELDOUT_SAFE, REGRET, Verdict, judge
@@ -18,6 +20,7 @@ def verdict_rows(
     needy_share: float,
     fixed_needy_share: float,
     n_needy: int,
+    variant: str = "",
 ) -> list[Verdict]:
     """The five learning claims.
 
@@ -35,9 +38,11 @@ def verdict_rows(
         obstacles) and the grid optimum's.
     n_needy : int
         The held-out obstacles needing avoidance.
+    variant : str
+        The CrKR weighting judged (core.learning.WEIGHTS), carried by every row.
     """
     runs = greedy_cost.shape[0]
-    return [
+    rows = [
         judge("learning lowers the greedy cost at the paper's obstacle", "median over runs of 1 - c_final / c_trial0",
               float(np.median(1.0 - greedy_cost / start_cost)), ">", 0.0, runs),
         judge("the learned policy reaches the landscape's optimum", "median over runs of the regret (c - c*) / c*",
@@ -49,3 +54,4 @@ def verdict_rows(
         judge("the position-dependent CrKR policy beats the best fixed (gamma, beta)",
               "needy safe share, CrKR minus grid optimum", needy_share - fixed_needy_share, ">", 0.0, n_needy),
     ]
+    return [replace(row, variant=variant) for row in rows]

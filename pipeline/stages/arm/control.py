@@ -116,6 +116,20 @@ def reference_trajectory(config: Config, cdmp: Artifact, crkr: Artifact, n: int)
     return t, np.concatenate([q, qd], axis=1), f"the learned field's rollout (learn-hyper run {run}, the median)"
 
 
+def weighting_references(crkr: Artifact, steps: int, n: int) -> dict[str, np.ndarray]:
+    """Each CrKR weighting's learned rollout (the greedy policy of its median-cost run), [q, qd]
+    (T, 2n), by weighting (learn-hyper learns under both, core.learning.WEIGHTS)."""
+    by_weights = json.loads(crkr.attrs["by_weights"])
+    out = {}
+    for w, summary in by_weights.items():
+        runs = crkr.array(f"weights/{w}/greedy/cost", (None,)).shape[0]
+        run = int(summary["median_run"])
+        q = crkr.array(f"weights/{w}/greedy/q", (runs, steps, n))[run]
+        qd = crkr.array(f"weights/{w}/greedy/qd", (runs, steps, n))[run]
+        out[w] = np.concatenate([q, qd], axis=1)
+    return out
+
+
 def precisions(spec, cov: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
     """Q_t (T, 2n, 2n) and the scalar R of each reading."""
     return {
@@ -295,6 +309,25 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             f"{reading}: R/(median Q dt²) {summary['r_ratio']:.2g}, radius ≤ {summary['spectral_radius_max']:.3f}, "
             f"pushes high/low {pushes['ratio']:.2f}x, Spearman {pushes['spearman']:+.2f}, {held}/4 hold"
         )
+    # Each CrKR weighting's learned policy executed by the executed reading, to compare them where
+    # it matters: the hand's closest approach (the executed weighting's is the motion above when it
+    # is the one tracked).
+    crkr = inputs["learn-hyper"]
+    executed_weights = crkr.attrs["weights"]
+    precision, weight = precisions(spec, cov_t)[spec.precision]
+    for w, cdmp_path in weighting_references(crkr, t.shape[0], n).items():
+        if w == executed_weights and spec.track == "learned":
+            x = datasets["x"].values
+        else:
+            path = mic.consistent_reference(cdmp_path[:, :n], dt)
+            gain, feedforward = mic.lqt_gains(path, precision, a, b, horizon=spec.horizon, control_weight=weight * np.eye(n))
+            x = robot.fk(mic.simulate(path[0], gain, feedforward, a, b)[0][:, :n])
+        closest = float(np.min(np.linalg.norm(x - np.asarray(config.obstacle.position, dtype=float), axis=1)))
+        datasets[f"weights/{w}/x"] = Data(x, "m")
+        metrics[f"crkr_{w}_executed_min_distance"] = [closest, "m"]
+        rows.append(verdicts.judge("the hand executing the learned policy keeps the safety radius at the paper's obstacle",
+                                   f"closest approach of the {spec.precision} reading tracking the median run",
+                                   closest, ">=", config.obstacle.safety_radius, t.shape[0], unit="m", variant=w))
     attrs["verdicts"] = json.dumps([row.to_json() for row in rows])
     attrs["metrics"] = json.dumps(metrics)
     warnings = [

@@ -13,6 +13,10 @@ The executed end-effector path (control) is compared, time-indexed, with the dem
 * ``tracking_rmse`` (rad): executed q against the reference; ``goal_error`` (m): executed final
   hand position against the demonstrated one;
 * ``learned_gamma``, ``learned_beta``, ``final_cost_mean``, ``final_cost_std`` from learn-hyper;
+* where the executed hand passed the obstacle (core.approach): ``steer_vertical`` and
+  ``steer_radial`` (m), the steering displacement from the path without a field, up and away from
+  the shoulder, at the closest approach; ``reach_margin`` (m), the arm's reach ``arm_reach`` (m)
+  less the hand's distance from the shoulder there; the attr ``steering_side`` names the side;
 * the statistics of both readings of minimal intervention control (control) and of what
   learn-hyper learned (regret, held-out shares, saturated share), see their stages.
 
@@ -36,6 +40,7 @@ import numpy as np
 from pipeline import verdicts
 from pipeline.store import Artifact, Data
 from pipeline.config import Config
+from pipeline.core import approach
 from pipeline.core.metrics import min_distance, procrustes_distance, rmse
 from pipeline.robots import make_robot
 from pipeline.stages.base import StageResult
@@ -55,6 +60,10 @@ UNITS = {
     "learned_beta": "1/rad",
     "final_cost_mean": "1",
     "final_cost_std": "1",
+    "steer_vertical": "m",
+    "steer_radial": "m",
+    "reach_margin": "m",
+    "arm_reach": "m",
 }
 
 
@@ -93,6 +102,12 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "final_cost_mean": float(crkr.attrs["final_cost_mean"]),
         "final_cost_std": float(crkr.attrs["final_cost_std"]),
     }
+    # where the executed hand passed the obstacle: which side it was steered to, the reach left
+    shoulder = robot.shoulder
+    reach = approach.reach(robot.fk_jacobian_batch, robot.limits.lower, robot.limits.upper, shoulder, rng)
+    passed = approach.passage(cdmp.array("rollouts/none/x", (t.shape[0], 3)), executed, obstacle, shoulder, reach)
+    metrics.update({"steer_vertical": passed.vertical, "steer_radial": passed.radial, "reach_margin": passed.reach_margin,
+                    "arm_reach": reach})
     units = dict(UNITS)
     for art in (control, crkr):
         for key, (value, unit) in upstream_json(art, "metrics", {}).items():
@@ -128,7 +143,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     text = json.dumps({"metrics": metrics, "verdicts": table, "flags": flags}, indent=2, sort_keys=True) + "\n"
     return StageResult(
         datasets={f"metrics/{k}": Data(np.float64(v), units[k]) for k, v in metrics.items()},
-        attrs={"verdicts": json.dumps(table), "flags": json.dumps(flags)},
+        attrs={"verdicts": json.dumps(table), "flags": json.dumps(flags), "steering_side": passed.side},
         files={"metrics.json": text.encode()},
         warnings=flags,
         summary=(

@@ -19,6 +19,8 @@ from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel
+from pipeline.core.cdmp import FIELD_MAPS
+from pipeline.core.learning import WEIGHTS
 from pipeline.paper import ARM, field_parameters
 from pipeline.stages.base import COMPANION, StageResult
 
@@ -32,6 +34,8 @@ CAPTIONS = {
                           "table's median-cost row (the Metrics table's learned_gamma and learned_beta are the means over the runs).",
     "fig8_learning.png": "Figure 8: CrKR learning curves, the greedy policy's cost at the paper's obstacle beside the landscape's optimum.",
     "fig_landscape.png": "The cost over (γ, β) at the paper's obstacle, its optimum and 10 % valley, each run's greedy policy and the paper's values.",
+    "fig_field_maps.png": "The closest approach over (γ, β) at the paper's obstacle under each field map, side by side: "
+                          "tanh, the field through the tanh coordinates' Jacobian (J D)⁺, and joint, D⁺ J⁺ (README, \"The field map\").",
     "joints.png": "Each joint with its limits, with and without the obstacle.",
     "gains_full.png": "Minimal intervention, full reading (eq. 26 as printed): impedance, closed-loop spectral radius and the push experiment.",
     "gains_position.png": "Minimal intervention, position reading (Calinon et al. 2014): impedance, closed-loop spectral radius and the push experiment.",
@@ -43,7 +47,7 @@ PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 # The figures in the order they are taken for drawing: the slowest first, so that the processes
 # drawing them (pipeline.report.parallel) finish at about the same time.
 DRAWING_ORDER = ("gains_full.png", "gains_position.png", "mic_sensitivity.png", "joints.png", "fused_joints.png",
-                 "fig8_learning.png", "fig5_gmm.png", "fig7_cartesian.png", "fig_landscape.png")
+                 "fig8_learning.png", "fig5_gmm.png", "fig7_cartesian.png", "fig_landscape.png", "fig_field_maps.png")
 
 
 def _drawing(config: Config, inputs: dict[str, Artifact]) -> parallel.Drawing:
@@ -147,26 +151,46 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
             float(crkr.attrs["margin"]),
             dpi,
         )),
+        "fig_field_maps.png": (learning.fig_field_maps, (
+            *(crkr.array(f"landscape/{key}", (None,)) for key in ("gamma", "beta")),
+            {m: tuple(crkr.array(f"landscape/maps/{m}/{key}", (None, None)) for key in ("min_distance", "saturated")) for m in FIELD_MAPS},
+            crkr.attrs["field_map"],
+            config.obstacle.safety_radius,
+            dpi,
+        )),
         "joints.png": (arm.joints_figure, (t_roll, joints, lower, upper, names, dpi)),
         **mic.figure_calls(control, names, dpi),
     }
 
 
-# The per-seed table's columns: metric name in metrics.h5, header.
-SEED_COLUMNS = (
-    ("final_cost_mean", "greedy cost"),
-    ("regret_median", "regret (median run)"),
-    ("landscape_best_clearance", "farthest unsaturated pass on the grid (m)"),
-    ("greedy_min_distance", "learned CDMP closest approach (m)"),
-    ("min_obstacle_distance", "executed closest approach (m)"),
-    ("heldout_needy_safe_share", "held-out safe share (needing avoidance)"),
-    ("mic_position_ratio", "MIC position: median ratio"),
-    ("mic_position_share", "MIC position: share"),
-    ("mic_position_spearman", "MIC position: Spearman"),
-    ("mic_full_ratio", "MIC full: median ratio"),
-    ("mic_full_share", "MIC full: share"),
-    ("mic_full_spearman", "MIC full: Spearman"),
-)
+# The per-seed tables: (metric name in metrics.h5 or an attr of metrics.h5, header) per table.
+WEIGHT_LABELS = {"cost": "cost weights (eq. 25, the paper)", "reward": "reward weights (Kober et al. 2012, beyond the paper)"}
+SEED_TABLES = {
+    "Avoidance at the paper's obstacle": (
+        ("steering_side", "executed hand steered"),
+        ("reach_margin", "reach margin at the closest approach (m)"),
+        ("min_obstacle_distance_without_field", "path without a field: closest approach (m)"),
+        ("landscape_safe_cells", "landscape cells keeping r unsaturated"),
+        ("landscape_best_clearance", "farthest unsaturated pass on the grid (m)"),
+        ("min_obstacle_distance", "executed closest approach (m)"),
+        ("joint_limit_violations", "executed joint-limit violations"),
+    ),
+    "Learning, by CrKR weighting": tuple(
+        (f"crkr_{w}_{key}", f"{w}: {title}")
+        for w in WEIGHTS
+        for key, title in (("greedy_cost_mean", "greedy cost"), ("regret_median", "regret (median run)"),
+                           ("executed_min_distance", "executed closest approach (m)"),
+                           ("needy_safe_share", "held-out needy safe share"), ("crkr_minus_fixed", "CrKR − best fixed"))
+    ),
+    "Minimal intervention control": (
+        ("mic_position_ratio", "position: median ratio"),
+        ("mic_position_share", "position: share"),
+        ("mic_position_spearman", "position: Spearman"),
+        ("mic_full_ratio", "full: median ratio"),
+        ("mic_full_share", "full: share"),
+        ("mic_full_spearman", "full: Spearman"),
+    ),
+}
 
 
 def control_table(control: Artifact) -> tuple[list[str], list[list[str]]]:
@@ -233,22 +257,67 @@ def seed_runs(config: Config, inputs: dict[str, Artifact]) -> dict[int, Artifact
     return dict(sorted(runs.items()))
 
 
-def seed_tables(runs: dict[int, Artifact]) -> tuple[list[str], list[list[str]], list[verdicts.Verdict]]:
-    """The per-seed table (header, rows) and each claim judged over the seeds."""
-    def value(art: Artifact, key: str) -> str:
-        try:
-            return f"{float(art.array(f'metrics/{key}', ())):.4g}"
-        except LamicError:
-            return "—"
+def seed_value(art: Artifact, key: str) -> str:
+    """One cell of a per-seed table: a metric of an evaluate artifact, or its attr of that name
+    (the steering side), "—" where the run has neither."""
+    if key in art.attrs:
+        return str(art.attrs[key])
+    try:
+        return f"{float(art.array(f'metrics/{key}', ())):.4g}"
+    except LamicError:
+        return "—"
 
-    header = ["seed", *(title for _, title in SEED_COLUMNS)]
-    rows = [[str(seed), *(value(art, key) for key, _ in SEED_COLUMNS)] for seed, art in runs.items()]
-    per_claim: dict[tuple[str, str], list[verdicts.Verdict]] = {}
+
+def seed_tables(runs: dict[int, Artifact]) -> tuple[dict[str, tuple[list[str], list[list[str]]]], list[verdicts.Verdict]]:
+    """The per-seed tables by title, each (header, rows), and each claim judged over the seeds."""
+    tables = {
+        title: (["seed", *(head for _, head in columns)], [[str(seed), *(seed_value(art, key) for key, _ in columns)] for seed, art in runs.items()])
+        for title, columns in SEED_TABLES.items()
+    }  # fmt: skip
+    per_claim: dict[tuple[str, str, str], list[verdicts.Verdict]] = {}
     for art in runs.values():
         for data in json.loads(art.attrs.get("verdicts", "[]")):
             row = verdicts.from_json(data)
-            per_claim.setdefault((row.claim, row.statistic), []).append(row)
-    return header, rows, [verdicts.over_seeds(group) for group in per_claim.values()]
+            per_claim.setdefault((row.claim, row.statistic, row.variant), []).append(row)
+    return tables, [verdicts.over_seeds(group) for group in per_claim.values()]
+
+
+def verdict_blocks(rows: list[verdicts.Verdict], executed: str) -> list[tuple]:
+    """The claims judged once as one table, those judged per CrKR weighting as another with a
+    column pair per weighting."""
+    labels = {w: WEIGHT_LABELS[w] + (", executed" if w == executed else "") for w in WEIGHTS}
+    once = [v for v in rows if not v.variant]
+    per = [v for v in rows if v.variant]
+    blocks: list[tuple] = [("table", verdicts.HEADER, [v.row() for v in once])]
+    if per:
+        blocks.append(("table", *verdicts.variant_table(per, WEIGHTS, labels)))
+    return blocks
+
+
+def field_map_table(cdmp: Artifact, crkr: Artifact, safety: float) -> tuple[list[str], list[list[str]]]:
+    """The field map and its damping against the tanh coordinates' Jacobian, and what each map
+    leaves of the landscape."""
+    a, c = cdmp.attrs, crkr.attrs
+    cells = {m: crkr.array(f"landscape/maps/{m}/min_distance", (None, None)) for m in FIELD_MAPS}
+    flung = {m: crkr.array(f"landscape/maps/{m}/saturated", (None, None)) > 0 for m in FIELD_MAPS}
+    mu, sigma = float(a["map_damping"]), float(a["jacobian_xi_sv_min"])
+    rows = [
+        ["executed map, damping μ of its pseudo-inverse", f"{a['field_map']}, μ = {mu:g}"],
+        ["smallest singular value of J_ξ = J D along the path without a field: minimum, median",
+         f"{sigma:.4g}, {float(a['jacobian_xi_sv_median']):.4g} m per unit ξ"],
+        ["share of that direction the damped pseudo-inverse passes at the minimum, σ² / (σ² + μ²)"
+         if a["field_map"] == "tanh" else "(the joint map damps J, not J_ξ)",
+         f"{sigma**2 / (sigma**2 + mu**2):.3f}" if a["field_map"] == "tanh" else "—"],
+        *[[f"{m} map: landscape cells keeping r unsaturated, farthest unsaturated pass",
+           f"{int(np.sum((cells[m] >= safety) & ~flung[m]))} of {cells[m].size}, "
+           f"{1e3 * float(np.max(np.where(flung[m], -np.inf, cells[m]))):.1f} mm"] for m in FIELD_MAPS],
+        ["executed CrKR weighting, temperature T", f"{c['weights']}, T = {float(c['temperature']):g}"],
+    ]
+    damping = {k: crkr.array(f"landscape/damping/{k}", (None,)) for k in ("mu", "safe_cells", "saturated_cells", "best_clearance")}
+    rows += [[f"the executed map at μ = {m:.3g} (a coarser grid of the same box): cells keeping r unsaturated, saturated cells, farthest unsaturated pass",
+              f"{int(k)}, {int(n)}, {1e3 * d:.1f} mm"]
+             for m, k, n, d in zip(damping["mu"], damping["safe_cells"], damping["saturated_cells"], damping["best_clearance"])]
+    return ["quantity", "value"], rows
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -262,7 +331,9 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         flags = json.loads(evaluated.attrs["flags"])
         rows = [[key, f"{value:.6g}", units[key], f"{ARM[key]:g}" if key in ARM else "—"] for key, value in metrics.items()]
         runs = seed_runs(config, inputs)
-        seed_header, seed_rows, over = seed_tables(runs)
+        per_seed, over = seed_tables(runs)
+        executed = str(inputs["learn-hyper"].attrs["weights"])
+        maps_table = field_map_table(inputs["train-cdmp"], inputs["learn-hyper"], config.obstacle.safety_radius)
         mic_table = control_table(inputs["control"])
         crkr_table = learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)
         figures = drawing.result()
@@ -272,15 +343,20 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         *[("p", f"FLAG: {flag}.") for flag in flags],
         ("p", f"Arm experiment (Duan et al. 2020, §4.2) from {config.source}, seed {config.run.seed}."),
         ("h", "The paper's claims on this run"),
-        ("table", verdicts.HEADER, [v.row() for v in own]),
+        *verdict_blocks(own, executed),
         ("h", f"Over {len(runs)} seed{'s' * (len(runs) > 1)}"),
         ("p", f"Each seed redraws the demonstrations, the GMM initialisation and learning. A claim holds over "
               f"the seeds when it holds on at least {100 * verdicts.SEED_SHARE:.0f} % of them. The farthest "
               "unsaturated pass is the best closest approach any (γ, β) of the landscape's grid gives without "
               "flinging the arm against a joint limit: where it is below the safety radius, no setting of the "
-              "field in the box keeps it. Each companion run's own report (reports/<run>-seed<k>/) has its landscape."),
-        ("table", seed_header, seed_rows),
-        ("table", verdicts.HEADER, [v.row() for v in over]),
+              "field in the box keeps it. The steering side and the reach margin say where the executed hand passed "
+              "the obstacle (up or down, away from the shoulder or towards it) and how far it still was from the "
+              "arm's full stretch there: a failure next to a small margin is the arm's geometry, not the learning. "
+              "Each companion run's own report (reports/<run>-seed<k>/) has its landscape."),
+        *[block for title, table in per_seed.items() for block in (("p", f"{title}:"), ("table", *table))],
+        *verdict_blocks(over, executed),
+        ("h", "The field map"),
+        ("table", *maps_table),
         ("h", "Minimal intervention control, both readings"),
         ("table", *mic_table),
         ("h", "What learn-hyper learned"),

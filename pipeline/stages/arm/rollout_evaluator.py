@@ -35,14 +35,17 @@ UNITS = {"cost": "1", "procrustes": "1", "min_distance": "m", "peak_coupling": "
 class Evaluator:
     """Rolls out the arm's CDMP under Fajen fields and scores the paths, a batch at a time."""
 
-    def __init__(self, config: Config, cdmp: Artifact):
+    def __init__(self, config: Config, cdmp: Artifact, field_map: str | None = None, damping: float | None = None):
+        """``field_map`` (train_cdmp's by default) is how the field enters tanh space, with that
+        map's own damping (config ArmTrainCdmp.map_damping) unless ``damping`` is given."""
         spec, learn = config.train_cdmp, config.learn_hyper
         self.model, self.bounds = cdmp_model.load(cdmp)
         self.robot = make_robot(config)
         self.reference = cdmp.array("reference/x", (None, 3))
         self.n_steps = self.reference.shape[0] - 1
-        self.dt, self.damping, self.pinv_damping = spec.dt, spec.damping, spec.pinv_damping
-        self.field_map = spec.field_map
+        self.field_map = field_map or spec.field_map
+        self.dt, self.damping = spec.dt, spec.damping
+        self.pinv_damping = spec.map_damping(self.field_map) if damping is None else damping
         self.safety = config.obstacle.safety_radius
         self.penalty = learn.penalty
         self.margin = learn.margin

@@ -10,6 +10,10 @@ Artifact: dmp/* (see stages.cdmp_model); reference/x (K', 3), the fused Cartesia
 at the rollout's instants; and for ``none`` and the field, rollouts/<name>/{t, q, qd, xi, xid, x,
 xd, coupling, min_distance, limit_margin}. ``coupling`` is the term as train_cdmp.field_map makes it:
 the joint-space J^+ p_x (rad) for ``joint``, the xi-space (J D)^+ p_x (1) for ``tanh``.
+rollouts/none/jacobian_xi_singular_values (K', 3), m per unit xi: the singular values of the tanh
+coordinates' Jacobian J D along the path without a field, largest first; attrs field_map,
+map_damping (the damping its pseudo-inverse used), jacobian_xi_sv_min and _median (the smallest
+singular value's minimum and median along the path).
 """
 
 from __future__ import annotations
@@ -84,7 +88,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                 dt=spec.dt,
                 n_steps=n_steps,
                 damping=spec.damping,
-                pinv_damping=spec.pinv_damping,
+                pinv_damping=spec.map_damping(),
                 field_map=spec.field_map,
             )
         except dmp_core.DivergenceError as err:
@@ -108,6 +112,12 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             }
         )
         summary[label] = (distance.min(), margin.min())
+    # the tanh coordinates' Jacobian J_xi = J D along the path without a field: its smallest
+    # singular value is the scale the tanh map's damping is chosen against (README, "The field map")
+    q_none, xi_none = datasets["rollouts/none/q"].values, datasets["rollouts/none/xi"].values
+    _, jac = robot.fk_jacobian_batch(q_none)
+    singular = np.linalg.svd(jac * bounds.derivative(xi_none)[:, None, :], compute_uv=False)
+    datasets["rollouts/none/jacobian_xi_singular_values"] = Data(singular, "m")
     t_out = datasets["rollouts/none/t"].values
     reference = np.stack([np.interp(t_out, t, c) for c in fused.array("fused/x", (t.shape[0], 3)).T], axis=1)
     datasets["reference/x"] = Data(reference, "m")
@@ -122,6 +132,10 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             "min_distance_none": float(summary["none"][0]),
             "min_distance_field": float(summary[name][0]),
             "min_limit_margin": float(min(m for _, m in summary.values())),
+            "field_map": spec.field_map,
+            "map_damping": spec.map_damping(),
+            "jacobian_xi_sv_min": float(singular[:, -1].min()),
+            "jacobian_xi_sv_median": float(np.median(singular[:, -1])),
         },
         warnings=warnings,
         summary=(
