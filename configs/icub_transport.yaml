@@ -112,7 +112,17 @@ learn_hyper:
   # grows only linearly with its cost and the greedy mean stays at the prior (3000, 2.24) whatever
   # the landscape says (issue 22).
   weights: reward
+  # Choice: T = 2, in cost units (a clean pass costs 1-3, a collision or a saturated rollout 24),
+  # chosen on seeds 0-4 only by a rule fixed before the runs: the most seeds on which the executed
+  # hand keeps the radius and the held-out needy safe share reaches 0.8, ties broken by the median
+  # regret. Seeds 0-4 (keeps r / needy >= 0.8 / both / median regret): T = 0.5: 1 / 0 / 0 / 2.71;
+  # 1: 3 / 5 / 3 / 1.04; 2: 4 / 5 / 4 / 0.68; 4: 4 / 4 / 3 / 0.57 (README, "Two weightings, the same draws").
   temperature: 2.0
+  # The greedy policy and the number of CrKR components: tried for the obstacles met head-on (the
+  # path without a field passes within 6 mm of them on seeds 3-9), not kept: local_best and modes: 2
+  # do not lift those seeds to the radius (README, "Head-on obstacles").
+  greedy: mean
+  modes: 1
   heldout: 50            # choice: greedy rollouts at held-out obstacles per run
 
 # Minimal intervention control (26)-(31), run in both readings of the precision on the same

@@ -241,6 +241,7 @@ class LearnHyper(Section):
     weights: Literal["cost", "reward"] = "reward"
     temperature: Positive = 2.0
     greedy: Literal["mean", "local_best"] = "mean"
+    modes: Annotated[int, Field(ge=1, le=4)] = 1
 
     @model_validator(mode="after")
     def _ranges(self):

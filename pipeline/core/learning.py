@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.core.crkr import Crkr
+from pipeline.core.crkr import Crkr, gaussian_kernel
 
 WEIGHTS = ("cost", "reward")
 GREEDY = ("mean", "local_best")
@@ -69,6 +69,9 @@ class Settings:
     greedy : {"mean", "local_best"}
         The greedy policy (``greedy_actions``): CrKR's mean (24), or the cheapest stored sample
         within one bandwidth of the state.
+    modes : int
+        CrKR components per run, >= 1 (``learn``, "Modes"): component m's prior mean is the box's
+        middle in log gamma and the middle of the m-th of ``modes`` equal slabs of log beta.
     """
 
     runs: int
@@ -86,11 +89,12 @@ class Settings:
     weights: str = "cost"
     temperature: float = 1.0
     greedy: str = "mean"
+    modes: int = 1
 
     def __post_init__(self):
         for name in ("centre", "region", "low", "high"):
             object.__setattr__(self, name, np.asarray(getattr(self, name), dtype=float))
-        for name in ("runs", "initial", "trials", "heldout", "probe_every"):
+        for name in ("runs", "initial", "trials", "heldout", "probe_every", "modes"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.weights not in WEIGHTS:
@@ -104,6 +108,19 @@ class Settings:
     def prior_mean(self) -> np.ndarray:
         """The CrKR prior mean a0, shape (2,): the middle of the initial box."""
         return 0.5 * (self.low + self.high)
+
+    def mode_means(self) -> np.ndarray:
+        """Each component's prior mean, shape (modes, 2): the box's middle in log gamma, the middle
+        of its slab of log beta (the box's middle for one mode)."""
+        if self.modes == 1:
+            return self.prior_mean[None]
+        slab = (self.high[1] - self.low[1]) / self.modes
+        return np.array([[self.prior_mean[0], self.low[1] + (m + 0.5) * slab] for m in range(self.modes)])
+
+    def mode_of(self, actions: np.ndarray) -> np.ndarray:
+        """The component whose slab of log beta holds each action (..., 2), clipped to the box."""
+        slab = (self.high[1] - self.low[1]) / self.modes
+        return np.clip(((actions[..., 1] - self.low[1]) // slab).astype(int), 0, self.modes - 1)
 
 
 @dataclass(frozen=True)
@@ -174,8 +191,10 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
     centre, region, dim = s.centre, s.region, s.centre.shape[0]
     streams = rng.spawn(runs + 1)
     policies = [
-        Crkr(dim, 2, bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=s.prior_mean, capacity=total) for _ in range(runs)
+        [Crkr(dim, 2, bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=mean, capacity=total) for mean in s.mode_means()]
+        for _ in range(runs)
     ]
+    members: list[list[list[int]]] = [[[] for _ in range(s.modes)] for _ in range(runs)]  # sample indices per component
     states = np.empty((runs, total, dim))
     actions = np.empty((runs, total, 2))
     trial: dict[str, np.ndarray] = {}
@@ -185,6 +204,10 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
             if name not in trial:
                 trial[name] = np.empty((runs, total))
             trial[name][:, index] = np.asarray(values).reshape(shape)
+
+    def add(r: int, mode: int, i: int, weight: float) -> None:
+        policies[r][mode].add(states[r, i], actions[r, i], weight)
+        members[r][mode].append(i)
 
     def draw_states(count: int) -> np.ndarray:
         return np.stack([centre + g.uniform(-region, region, size=(count, dim)) for g in streams[:runs]])
@@ -196,12 +219,22 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
     if "cost" not in trial:
         raise ValueError(f"the evaluator returned {sorted(trial)}; it must return a 'cost'")
     weight = sample_weights(trial["cost"][:, :n_init], s.weights, s.temperature)
-    for r, policy in enumerate(policies):
+    initial_mode = s.mode_of(actions[:, :n_init])
+    for r in range(runs):
         for i in range(n_init):
-            policy.add(states[r, i], actions[r, i], weight[r, i])
+            add(r, int(initial_mode[r, i]), i, weight[r, i])
+
+    def greedy_at(r: int, query: np.ndarray) -> np.ndarray:
+        """Run r's greedy actions at states (m, d): each state's from the component whose own
+        samples cost least there (kernel-weighted mean of their costs)."""
+        if s.modes == 1:
+            return greedy_actions(policies[r][0], query, s.greedy)
+        options = np.stack([greedy_actions(p, query, s.greedy) for p in policies[r]])  # (modes, m, 2)
+        local = np.stack([local_cost(states[r, idx], trial["cost"][r, idx], query, s.bandwidth) for idx in members[r]])
+        return options[np.argmin(local, axis=0), np.arange(len(query))]
 
     def greedy_at_centre():
-        actions_now = np.stack([greedy_actions(p, centre[None], s.greedy)[0] for p in policies])
+        actions_now = np.stack([greedy_at(r, centre[None])[0] for r in range(runs)])
         return actions_now, evaluate(np.tile(centre, (runs, 1)), actions_now)
 
     probes, probe_costs = [], []
@@ -212,21 +245,22 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
             probes.append(i - n_init)
             probe_costs.append(greedy_at_centre()[1]["cost"])
         states[:, i] = draw_states(1)[:, 0]
-        for r, policy in enumerate(policies):
-            mean, variance = policy.predict(states[r, i][None])
+        mode = (i - n_init) % s.modes  # the components take turns
+        for r in range(runs):
+            mean, variance = policies[r][mode].predict(states[r, i][None])
             noise = streams[r].standard_normal(2)
             actions[r, i] = mean[0] + s.exploration * np.sqrt(variance[0]) * noise
         store(i, evaluate(states[:, i], actions[:, i]), (runs,))
         weight = sample_weights(trial["cost"][:, i], s.weights, s.temperature)
-        for r, policy in enumerate(policies):
-            policy.add(states[r, i], actions[r, i], weight[r])
+        for r in range(runs):
+            add(r, mode, i, weight[r])
 
     # 3. the greedy policies at the centre, and at held-out obstacles from their own stream
     greedy, greedy_scores = greedy_at_centre()
     probes.append(n_trials)
     probe_costs.append(greedy_scores["cost"])
     heldout = centre + streams[runs].uniform(-region, region, size=(s.heldout, dim))
-    heldout_actions = np.stack([greedy_actions(p, heldout, s.greedy) for p in policies])  # (R, H, 2)
+    heldout_actions = np.stack([greedy_at(r, heldout) for r in range(runs)])  # (R, H, 2)
     held = evaluate(np.tile(heldout, (runs, 1)), heldout_actions.reshape(-1, 2))
     return Learning(
         state=states,
@@ -241,6 +275,17 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
         heldout_action=heldout_actions,
         heldout={name: np.asarray(values).reshape(runs, -1) for name, values in held.items()},
     )
+
+
+def local_cost(states: np.ndarray, costs: np.ndarray, query: np.ndarray, bandwidth: float) -> np.ndarray:
+    """The kernel-weighted mean cost of samples (n, d), (n,) at query states (m, d), shape (m,):
+    what a component's own samples say it costs there; +inf for a component with no samples."""
+    if len(costs) == 0:
+        return np.full(len(query), np.inf)
+    k = gaussian_kernel(states, query, bandwidth)  # (n, m)
+    total = k.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, (k * costs[:, None]).sum(axis=0) / total, np.inf)
 
 
 def greedy_actions(policy: Crkr, states: np.ndarray, rule: str) -> np.ndarray:

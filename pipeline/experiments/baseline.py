@@ -52,7 +52,7 @@ DIRECTION = (
     # properties of the set-up, not of the method's quality
     (r"^(learned_gamma|learned_beta|min_obstacle_distance_without_field)$|_r_ratio$|^landscape_|_unstable_steps$", "none"),
     (r"saturated", "lower"),
-    (r"(min_obstacle_distance|min_distance|clearance|min_joint_limit_margin|safe_share|_ratio$|_share$|_spearman$)", "higher"),
+    (r"(min_obstacle_distance|min_distance|clearance|min_joint_limit_margin|safe_share|_ratio$|_share$|_spearman$|_minus_fixed$)", "higher"),
     (r"^mic_.*spectral_radius|(procrustes|rmse|error|cost|regret|violations)", "lower"),
 )
 # Reported but never gated: the spread of a spread, and copies of a gated metric.

@@ -42,12 +42,11 @@ def metrics_of(art: Artifact) -> dict[str, float]:
     return {n: float(art.array(f"metrics/{n}", ())) for n in names}
 
 
-def blocks_for(name: str, runs: dict[int, Artifact]) -> list[tuple]:
+def blocks_for(name: str, runs: dict[int, Artifact], root: Path = Path("runs")) -> list[tuple]:
     """One run's section: what it executes, the per-seed tables, the claims and the acceptance."""
-    first = next(iter(runs.values()))
-    config = first.config
-    field_map, weights = config["train_cdmp"].get("field_map", "tanh"), config["learn_hyper"].get("weights", "reward")
-    safety = float(config["obstacle"]["safety_radius"])
+    crkr = Artifact(root / name / "crkr.h5", "learn-hyper")  # what the run learned and executes
+    field_map, weights = crkr.attrs["field_map"], crkr.attrs["weights"]
+    safety = float(crkr.config["obstacle"]["safety_radius"])
     tables, over = seed_tables(runs)
     accepted = acceptance_rows([metrics_of(art) for art in runs.values()], safety)
     return [

@@ -161,7 +161,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         runs=learn.runs, initial=learn.initial, trials=learn.trials, heldout=learn.heldout, probe_every=learn.probe_every,
         exploration=learn.exploration, bandwidth=learn.bandwidth, ridge=learn.ridge, centre=centre, region=learn.region,
         low=np.log([learn.gamma_range[0], learn.beta_range[0]]), high=np.log([learn.gamma_range[1], learn.beta_range[1]]),
-        weights=learn.weights, temperature=learn.temperature, greedy=learn.greedy,
+        weights=learn.weights, temperature=learn.temperature, greedy=learn.greedy, modes=learn.modes,
     )  # fmt: skip
     # Both weightings learn from the same random draws (a copy of the stream each): the initial
     # samples, the trials' obstacles and exploration noise and the held-out obstacles are the same.

@@ -1,0 +1,76 @@
+"""learn-hyper at the paper's size with both CrKR weightings (issue 22), in-process, and its parts.
+
+    .venv/bin/python benchmarks/bench_weightings.py [--repeats 5]
+
+Needs runs/icub_transport/cdmp.h5 (`make reproduce` or `lamic run --until train-cdmp`). Each row
+is the median of ``--repeats`` calls in this process after one warm-up (the compiled kernel and
+the robot model loaded once): the whole stage (both weightings learned, the landscape under both
+field maps, the damping sensitivity, the held-out scoring), one weighting's learning loop alone,
+and one landscape survey alone, so that their sum can be read against the whole.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from pipeline.config import load_config  # noqa: E402
+from pipeline.core import landscape as land  # noqa: E402
+from pipeline.core import learning  # noqa: E402
+from pipeline.stages.arm import learn_hyper  # noqa: E402
+from pipeline.stages.arm.rollout_evaluator import BATCH, Evaluator  # noqa: E402
+from pipeline.store import Artifact  # noqa: E402
+
+
+def median_time(call, repeats: int) -> float:
+    call()  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    config = load_config(REPO / "configs" / "icub_transport.yaml")
+    cdmp = Artifact(REPO / "runs" / "icub_transport" / "cdmp.h5", "train-cdmp")
+    learn = config.learn_hyper
+    evaluate = Evaluator(config, cdmp)
+    centre = np.asarray(config.obstacle.position, dtype=float)
+    settings = learning.Settings(
+        runs=learn.runs, initial=learn.initial, trials=learn.trials, heldout=learn.heldout, probe_every=learn.probe_every,
+        exploration=learn.exploration, bandwidth=learn.bandwidth, ridge=learn.ridge, centre=centre, region=learn.region,
+        low=np.log([learn.gamma_range[0], learn.beta_range[0]]), high=np.log([learn.gamma_range[1], learn.beta_range[1]]),
+        weights=learn.weights, temperature=learn.temperature,
+    )  # fmt: skip
+    axes = land.log_grid(*learn.gamma_range, learn.landscape), land.log_grid(*learn.beta_range, learn.landscape)
+    rows = {
+        "learn-hyper stage, paper size, both weightings (in-process)":
+            lambda: learn_hyper.run(config, {"train-cdmp": cdmp}, np.random.default_rng(0), Path(tempfile.gettempdir())),
+        **{f"one learning loop, {w} weights (5 runs x 820 rollouts + probes + held-out)":
+           (lambda w=w: learning.learn(evaluate, replace(settings, weights=w), np.random.default_rng(0))) for w in learning.WEIGHTS},
+        f"one landscape survey ({learn.landscape} x {learn.landscape} rollouts)":
+            lambda: land.survey(evaluate, centre, *axes, batch=BATCH, share=0.1),
+    }  # fmt: skip
+    print("| row | median (s) |\n|---|---|")
+    for name, call in rows.items():
+        print(f"| {name} | {median_time(call, args.repeats):.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
