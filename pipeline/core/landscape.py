@@ -214,6 +214,13 @@ class Landscape:
     valley1: tuple[float, float]
 
 
+def scores_at(evaluate: Callable, obstacle, axis0: np.ndarray, axis1: np.ndarray, *, batch: int) -> dict:
+    """Every score of the evaluator (``survey``'s) at one obstacle (3,) m on the grid of positive
+    axes (G0,), (G1,), the actions being their logs: {name: (G0, G1)}."""
+    obstacle = np.asarray(obstacle, dtype=float)
+    return evaluate_grid(lambda points: evaluate(np.tile(obstacle, (len(points), 1)), np.log(points)), axis0, axis1, batch=batch)
+
+
 def survey(evaluate: Callable, obstacle, axis0: np.ndarray, axis1: np.ndarray, *, batch: int, share: float) -> Landscape:
     """The landscape at one obstacle: the evaluator on the grid, its optimum, the cost at the
     refined optimum and the valley.
@@ -233,7 +240,7 @@ def survey(evaluate: Callable, obstacle, axis0: np.ndarray, axis1: np.ndarray, *
         The valley's relative width.
     """
     obstacle = np.asarray(obstacle, dtype=float)
-    grid = evaluate_grid(lambda points: evaluate(np.tile(obstacle, (len(points), 1)), np.log(points)), axis0, axis1, batch=batch)
+    grid = scores_at(evaluate, obstacle, axis0, axis1, batch=batch)
     best = optimum(grid["cost"], axis0, axis1)
     refined_cost = float(evaluate(obstacle[None], np.log(best.refined)[None])["cost"][0])
     mask, extent0, extent1 = valley(grid["cost"], axis0, axis1, share)

@@ -176,14 +176,12 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     # same grid under the other field map, to compare the maps
     g_axis, b_axis = land.log_grid(*learn.gamma_range, learn.landscape), land.log_grid(*learn.beta_range, learn.landscape)
     scape = land.survey(evaluate, centre, g_axis, b_axis, batch=BATCH, share=REGRET)
-    grids = {m: scape.grid if m == evaluate.field_map else land.survey(Evaluator(config, cdmp, m), centre, g_axis, b_axis,
-                                                                        batch=BATCH, share=REGRET).grid
-             for m in FIELD_MAPS}  # fmt: skip
+    grids = {m: scape.grid if m == evaluate.field_map else land.scores_at(evaluate.variant(m), centre, g_axis, b_axis, batch=BATCH)
+             for m in FIELD_MAPS}
     grid, best = scape.grid, scape.best
     mu = config.train_cdmp.map_damping()
     coarse = (land.log_grid(*learn.gamma_range, SENSITIVITY_GRID), land.log_grid(*learn.beta_range, SENSITIVITY_GRID))
-    by_damping = [land.evaluate_grid(lambda p, e=Evaluator(config, cdmp, damping=f * mu): e(np.tile(centre, (len(p), 1)), np.log(p)),
-                                     *coarse, batch=BATCH) for f in DAMPING_FACTORS]  # fmt: skip
+    by_damping = [land.scores_at(evaluate.variant(damping=f * mu), centre, *coarse, batch=BATCH) for f in DAMPING_FACTORS]
     by_margin = land.margin_optima(grid["procrustes"], grid["min_distance"], grid["saturated"], g_axis, b_axis, MARGINS,
                                    safety=safety, penalty=learn.penalty)  # fmt: skip
     paper_here = evaluate(centre[None], np.log(np.array([PAPER])))

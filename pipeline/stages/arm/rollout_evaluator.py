@@ -13,6 +13,8 @@ documented cost of a collision, penalty (r + m) / r.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from pipeline.config import Config
@@ -35,23 +37,33 @@ UNITS = {"cost": "1", "procrustes": "1", "min_distance": "m", "peak_coupling": "
 class Evaluator:
     """Rolls out the arm's CDMP under Fajen fields and scores the paths, a batch at a time."""
 
-    def __init__(self, config: Config, cdmp: Artifact, field_map: str | None = None, damping: float | None = None):
-        """``field_map`` (train_cdmp's by default) is how the field enters tanh space, with that
-        map's own damping (config ArmTrainCdmp.map_damping) unless ``damping`` is given."""
+    def __init__(self, config: Config, cdmp: Artifact):
         spec, learn = config.train_cdmp, config.learn_hyper
+        self.spec = spec
         self.model, self.bounds = cdmp_model.load(cdmp)
         self.robot = make_robot(config)
         self.reference = cdmp.array("reference/x", (None, 3))
         self.n_steps = self.reference.shape[0] - 1
-        self.field_map = field_map or spec.field_map
         self.dt, self.damping = spec.dt, spec.damping
-        self.pinv_damping = spec.map_damping(self.field_map) if damping is None else damping
         self.safety = config.obstacle.safety_radius
         self.penalty = learn.penalty
         self.margin = learn.margin
+        self._map(spec.field_map, spec.map_damping())
+
+    def variant(self, field_map: str | None = None, damping: float | None = None) -> Evaluator:
+        """This evaluator with the field entering tanh space by another ``field_map`` (its own
+        damping, config ArmTrainCdmp.map_damping, unless ``damping`` is given): the same robot,
+        DMP and cost."""
+        other = copy.copy(self)
+        field_map = field_map or self.field_map
+        other._map(field_map, self.spec.map_damping(field_map) if damping is None else damping)
+        return other
+
+    def _map(self, field_map: str, damping: float) -> None:
+        self.field_map, self.pinv_damping = field_map, damping
         self.rollouts = fajen_rollouts(
-            self.model, self.bounds, self.robot.fk_jacobian_batch, self.robot.chain, cutoff=spec.fields.fajen.cutoff,
-            dt=self.dt, n_steps=self.n_steps, damping=self.damping, pinv_damping=self.pinv_damping, field_map=self.field_map,
+            self.model, self.bounds, self.robot.fk_jacobian_batch, self.robot.chain, cutoff=self.spec.fields.fajen.cutoff,
+            dt=self.dt, n_steps=self.n_steps, damping=self.damping, pinv_damping=damping, field_map=field_map,
         )  # fmt: skip
 
     def __call__(self, obstacles: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
