@@ -120,7 +120,9 @@ SENS_SEEDS ?= 0 1 2 3 4
 SENS_SETTINGS ?= shipped: exploration0p1:exploration=0.1 exploration1p0:exploration=1.0 \
 	ridge0p05:ridge=0.05 ridge5:ridge=5.0 bandwidth0p01:bandwidth=0.01 bandwidth0p05:bandwidth=0.05 \
 	boxhigh:gamma_range=[1000.0,100000.0]+beta_range=[1.0,20.0] initial200:initial=200 \
-	trials2400:trials=2400 penalty5:penalty=5.0 margin0:margin=0.0 region0p02:region=[0.02,0.02,0.02]
+	trials2400:trials=2400 penalty5:penalty=5.0 margin0:margin=0.0 region0p02:region=[0.02,0.02,0.02] \
+	temperature0p5:temperature=0.5 temperature1:temperature=1.0 temperature4:temperature=4.0 \
+	localbest:greedy=local_best modes2:modes=2
 
 sensitivity: $(STAMP)
 	@set -ef; for setting in $(SENS_SETTINGS); do \

@@ -72,6 +72,11 @@ def _differences(groups: dict[str, list[Run]]) -> dict[str, str]:
     return out
 
 
+def _claim(row: dict) -> str:
+    """A verdict row's claim, with the variant it was judged under (a CrKR weighting) if any."""
+    return f"{row['claim']} ({row['variant']} weights)" if row.get("variant") else row["claim"]
+
+
 def summary(runs: list[Run]) -> str:
     """The Markdown summary of ``runs``: one overview table, a verdict legend, per-seed tables.
 
@@ -83,14 +88,14 @@ def summary(runs: list[Run]) -> str:
         groups.setdefault(run.setting, []).append(run)
     for members in groups.values():
         members.sort(key=lambda r: r.seed)
-    claims = list(dict.fromkeys(v["claim"] for run in runs for v in run.verdicts))
+    claims = list(dict.fromkeys(_claim(v) for run in runs for v in run.verdicts))
     columns = list(runs[0].values)
     changed = _differences(groups)
     overview = []
     for setting, members in groups.items():
         held = []
         for claim in claims:
-            rows = [v for run in members for v in run.verdicts if v["claim"] == claim]
+            rows = [v for run in members for v in run.verdicts if _claim(v) == claim]
             held.append(f"{sum(v['verdict'] == HOLDS for v in rows)}/{len(rows)}")
         means = [_mean_std([run.values[c] for run in members]) for c in columns]
         overview.append([setting, changed[setting], str(len(members)), *means, *held])
