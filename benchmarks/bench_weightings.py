@@ -63,6 +63,8 @@ def main() -> int:
             lambda: learn_hyper.run(config, {"train-cdmp": cdmp}, np.random.default_rng(0), Path(tempfile.gettempdir())),
         **{f"one learning loop, {w} weights (5 runs x 820 rollouts + probes + held-out)":
            (lambda w=w: learning.learn(evaluate, replace(settings, weights=w), np.random.default_rng(0))) for w in learning.WEIGHTS},
+        "both weightings in one loop (learning.learn_together, as the stage runs them)":
+            lambda: learning.learn_together(evaluate, settings, np.random.default_rng(0), learning.WEIGHTS),
         f"one landscape survey ({learn.landscape} x {learn.landscape} rollouts)":
             lambda: land.survey(evaluate, centre, *axes, batch=BATCH, share=0.1),
     }  # fmt: skip

@@ -117,3 +117,16 @@ def test_the_seeds_page_refuses_a_missing_run_in_one_line(tmp_path, monkeypatch,
     assert seeds_page.main(["no_such_run"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("lamic: error: ") and "no_such_run" in err[-1] and "Traceback" not in err[-1]
+
+
+def test_weightings_learned_together_are_each_what_learning_alone_gives():
+    together = learning.learn_together(_bowl, _settings(modes=2), np.random.default_rng(4), ("cost", "reward"))
+    for w, done in together.items():
+        alone = learning.learn(_bowl, _settings(modes=2, weights=w), np.random.default_rng(4))
+        for name in ("state", "action", "probe_cost", "greedy_action", "heldout_state", "heldout_action"):
+            np.testing.assert_array_equal(getattr(done, name), getattr(alone, name))
+        np.testing.assert_array_equal(done.scores["cost"], alone.scores["cost"])
+        np.testing.assert_array_equal(done.heldout["cost"], alone.heldout["cost"])
+    assert not np.array_equal(together["cost"].action, together["reward"].action)  # the weights differ, so do the policies
+    with pytest.raises(ValueError, match="distinct"):
+        learning.learn_together(_bowl, _settings(), np.random.default_rng(4), ("cost", "cost"))

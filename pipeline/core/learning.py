@@ -168,78 +168,109 @@ class Learning:
 
 
 def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, track: Track | None = None) -> Learning:
-    """Run the CrKR learning loop (see the module's docstring).
+    """Run the CrKR learning loop (see the module's docstring) with ``settings.weights``; the one
+    weighting of ``learn_together``."""
+    return learn_together(evaluate, settings, rng, (settings.weights,), track=track)[settings.weights]
+
+
+def learn_together(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, weightings: tuple[str, ...], *,
+                   track: Track | None = None) -> dict[str, Learning]:
+    """The learning loop under several weightings at once, on the same random draws.
+
+    Run r of every weighting takes the same initial samples, the same trial obstacles and the same
+    exploration noise from stream r (each weighting's policy turns the noise into its own action),
+    and the same held-out obstacles, so the weightings differ by their weights alone. Each is what
+    ``learn`` with that weighting returns, and one evaluator call per trial serves them all.
 
     Parameters
     ----------
     evaluate : callable
         obstacles (B, d) m, actions (B, 2) -> {name: (B,)} with a positive finite ``cost``. Called
-        with R x initial rows, then R rows per trial and per probe, then R x H rows.
+        with W x R x initial rows, then W x R rows per trial and per probe, then W x R x H rows
+        (W weightings, weighting-major).
     settings : Settings
+        ``settings.weights`` is ignored; ``weightings`` are learned.
     rng : numpy.random.Generator
         Spawns R + 1 streams: one per run, one for the held-out obstacles.
+    weightings : tuple of str
+        Each one of WEIGHTS, no repeats.
     track : callable, optional
         (trial indices, count) -> the same indices; wraps the trial loop, e.g. in a progress bar.
 
     Returns
     -------
-    Learning
+    dict of str to Learning, by weighting
     """
     s = settings
-    runs, n_init, n_trials = s.runs, s.initial, s.trials
+    if not weightings or len(set(weightings)) != len(weightings) or any(w not in WEIGHTS for w in weightings):
+        raise ValueError(f"weightings must be distinct ones of {', '.join(WEIGHTS)}, got {weightings!r}")
+    lanes, runs, n_init, n_trials = len(weightings), s.runs, s.initial, s.trials
     total = n_init + n_trials
     centre, region, dim = s.centre, s.region, s.centre.shape[0]
     streams = rng.spawn(runs + 1)
     policies = [
-        [Crkr(dim, 2, bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=mean, capacity=total) for mean in s.mode_means()]
-        for _ in range(runs)
-    ]
-    members: list[list[list[int]]] = [[[] for _ in range(s.modes)] for _ in range(runs)]  # sample indices per component
+        [[Crkr(dim, 2, bandwidth=s.bandwidth, ridge=s.ridge, prior_mean=mean, capacity=total) for mean in s.mode_means()]
+         for _ in range(runs)]
+        for _ in weightings
+    ]  # [weighting][run][mode]
+    members = [[[[] for _ in range(s.modes)] for _ in range(runs)] for _ in weightings]  # sample indices per component
     states = np.empty((runs, total, dim))
-    actions = np.empty((runs, total, 2))
+    actions = np.empty((lanes, runs, total, 2))
     trial: dict[str, np.ndarray] = {}
 
     def store(index, scores: Mapping[str, np.ndarray], shape) -> None:
         for name, values in scores.items():
             if name not in trial:
-                trial[name] = np.empty((runs, total))
-            trial[name][:, index] = np.asarray(values).reshape(shape)
+                trial[name] = np.empty((lanes, runs, total))
+            trial[name][:, :, index] = np.asarray(values).reshape((lanes, runs, *shape))
 
-    def add(r: int, mode: int, i: int, weight: float) -> None:
-        policies[r][mode].add(states[r, i], actions[r, i], weight)
-        members[r][mode].append(i)
+    def add(lane: int, r: int, mode: int, i: int, weight: float) -> None:
+        policies[lane][r][mode].add(states[r, i], actions[lane, r, i], weight)
+        members[lane][r][mode].append(i)
 
     def draw_states(count: int) -> np.ndarray:
         return np.stack([centre + g.uniform(-region, region, size=(count, dim)) for g in streams[:runs]])
 
-    # 1. initial samples, all runs in one call
+    def weights_of(costs: np.ndarray) -> np.ndarray:  # (lanes, runs, ...) -> the C entries
+        return np.stack([sample_weights(costs[lane], w, s.temperature) for lane, w in enumerate(weightings)])
+
+    def at(obstacles: np.ndarray, chosen: np.ndarray) -> Mapping[str, np.ndarray]:
+        """The evaluator on per-run obstacles (runs, ..., d), the same for every weighting, and
+        actions (lanes, runs, ..., 2)."""
+        tiled = np.broadcast_to(obstacles, (lanes, *obstacles.shape))
+        return evaluate(tiled.reshape(-1, dim), chosen.reshape(-1, 2))
+
+    # 1. initial samples, every weighting and run in one call
     states[:, :n_init] = draw_states(n_init)
-    actions[:, :n_init] = np.stack([g.uniform(s.low, s.high, size=(n_init, 2)) for g in streams[:runs]])
-    store(slice(0, n_init), evaluate(states[:, :n_init].reshape(-1, dim), actions[:, :n_init].reshape(-1, 2)), (runs, n_init))
+    actions[:, :, :n_init] = np.stack([g.uniform(s.low, s.high, size=(n_init, 2)) for g in streams[:runs]])
+    store(slice(0, n_init), at(states[:, :n_init], actions[:, :, :n_init]), (n_init,))
     if "cost" not in trial:
         raise ValueError(f"the evaluator returned {sorted(trial)}; it must return a 'cost'")
-    weight = sample_weights(trial["cost"][:, :n_init], s.weights, s.temperature)
-    initial_mode = s.mode_of(actions[:, :n_init])
-    for r in range(runs):
-        for i in range(n_init):
-            add(r, int(initial_mode[r, i]), i, weight[r, i])
+    weight = weights_of(trial["cost"][:, :, :n_init])
+    initial_mode = s.mode_of(actions[0, :, :n_init])
+    for lane in range(lanes):
+        for r in range(runs):
+            for i in range(n_init):
+                add(lane, r, int(initial_mode[r, i]), i, weight[lane, r, i])
 
-    def greedy_at(r: int, query: np.ndarray) -> np.ndarray:
-        """Run r's greedy actions at states (m, d): each state's from the component whose own
+    def greedy_at(lane: int, r: int, query: np.ndarray) -> np.ndarray:
+        """A run's greedy actions at states (m, d): each state's from the component whose own
         samples cost least there (kernel-weighted mean of their costs)."""
         if s.modes == 1:
-            return greedy_actions(policies[r][0], query, s.greedy)
-        options = np.stack([greedy_actions(p, query, s.greedy) for p in policies[r]])  # (modes, m, 2)
-        local = np.stack([local_cost(states[r, idx], trial["cost"][r, idx], query, s.bandwidth) for idx in members[r]])
+            return greedy_actions(policies[lane][r][0], query, s.greedy)
+        options = np.stack([greedy_actions(p, query, s.greedy) for p in policies[lane][r]])  # (modes, m, 2)
+        costs = trial["cost"][lane, r]
+        local = np.stack([local_cost(states[r, idx], costs[idx], query, s.bandwidth) for idx in members[lane][r]])
         return options[np.argmin(local, axis=0), np.arange(len(query))]
 
     def greedy_at_centre():
-        actions_now = np.stack([greedy_at(r, centre[None])[0] for r in range(runs)])
-        return actions_now, evaluate(np.tile(centre, (runs, 1)), actions_now)
+        chosen = np.array([[greedy_at(lane, r, centre[None])[0] for r in range(runs)] for lane in range(lanes)])
+        scores = at(np.tile(centre, (runs, 1)), chosen)
+        return chosen, {name: np.asarray(v).reshape(lanes, runs) for name, v in scores.items()}
 
     probes, probe_costs = [], []
     indices = range(n_init, total)
-    # 2. trials: each run asks its own policy, all runs are evaluated together
+    # 2. trials: each run of each weighting asks its own policy, all are evaluated together
     for i in track(indices, n_trials) if track is not None else indices:
         if (i - n_init) % s.probe_every == 0:
             probes.append(i - n_init)
@@ -247,34 +278,42 @@ def learn(evaluate: Evaluate, settings: Settings, rng: np.random.Generator, *, t
         states[:, i] = draw_states(1)[:, 0]
         mode = (i - n_init) % s.modes  # the components take turns
         for r in range(runs):
-            mean, variance = policies[r][mode].predict(states[r, i][None])
+            query = states[r, i][None]
+            predicted = [policies[lane][r][mode].predict(query) for lane in range(lanes)]
             noise = streams[r].standard_normal(2)
-            actions[r, i] = mean[0] + s.exploration * np.sqrt(variance[0]) * noise
-        store(i, evaluate(states[:, i], actions[:, i]), (runs,))
-        weight = sample_weights(trial["cost"][:, i], s.weights, s.temperature)
-        for r in range(runs):
-            add(r, mode, i, weight[r])
+            for lane, (mean, variance) in enumerate(predicted):
+                actions[lane, r, i] = mean[0] + s.exploration * np.sqrt(variance[0]) * noise
+        store(i, at(states[:, i], actions[:, :, i]), ())
+        weight = weights_of(trial["cost"][:, :, i])
+        for lane in range(lanes):
+            for r in range(runs):
+                add(lane, r, mode, i, weight[lane, r])
 
     # 3. the greedy policies at the centre, and at held-out obstacles from their own stream
     greedy, greedy_scores = greedy_at_centre()
     probes.append(n_trials)
     probe_costs.append(greedy_scores["cost"])
     heldout = centre + streams[runs].uniform(-region, region, size=(s.heldout, dim))
-    heldout_actions = np.stack([greedy_at(r, heldout) for r in range(runs)])  # (R, H, 2)
-    held = evaluate(np.tile(heldout, (runs, 1)), heldout_actions.reshape(-1, 2))
-    return Learning(
-        state=states,
-        action=actions,
-        scores=trial,
-        initial=n_init,
-        probe_trial=np.asarray(probes),
-        probe_cost=np.stack(probe_costs, axis=1),
-        greedy_action=greedy,
-        greedy=dict(greedy_scores),
-        heldout_state=heldout,
-        heldout_action=heldout_actions,
-        heldout={name: np.asarray(values).reshape(runs, -1) for name, values in held.items()},
-    )
+    heldout_actions = np.array([[greedy_at(lane, r, heldout) for r in range(runs)] for lane in range(lanes)])  # (W, R, H, 2)
+    held = at(np.broadcast_to(heldout, (runs, *heldout.shape)), heldout_actions)
+    held = {name: np.asarray(v).reshape(lanes, runs, -1) for name, v in held.items()}
+    probe_cost = np.stack(probe_costs, axis=2)  # (W, R, P)
+    return {
+        w: Learning(
+            state=states,
+            action=actions[lane],
+            scores={name: values[lane] for name, values in trial.items()},
+            initial=n_init,
+            probe_trial=np.asarray(probes),
+            probe_cost=probe_cost[lane],
+            greedy_action=greedy[lane],
+            greedy={name: values[lane] for name, values in greedy_scores.items()},
+            heldout_state=heldout,
+            heldout_action=heldout_actions[lane],
+            heldout={name: values[lane] for name, values in held.items()},
+        )
+        for lane, w in enumerate(weightings)
+    }
 
 
 def local_cost(states: np.ndarray, costs: np.ndarray, query: np.ndarray, bandwidth: float) -> np.ndarray:

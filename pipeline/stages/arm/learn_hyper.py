@@ -58,9 +58,8 @@ crkr_<w>_<name>, each map's landscape as landscape_<map>_{safe_cells, best_clear
 
 from __future__ import annotations
 
-import copy
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -163,13 +162,10 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         low=np.log([learn.gamma_range[0], learn.beta_range[0]]), high=np.log([learn.gamma_range[1], learn.beta_range[1]]),
         weights=learn.weights, temperature=learn.temperature, greedy=learn.greedy, modes=learn.modes,
     )  # fmt: skip
-    # Both weightings learn from the same random draws (a copy of the stream each): the initial
-    # samples, the trials' obstacles and exploration noise and the held-out obstacles are the same.
-    learned = {
-        w: learning.learn(evaluate, replace(settings, weights=w), copy.deepcopy(rng),
-                          track=lambda items, total, w=w: progress.track(items, total, f"learn-hyper trials ({w} weights)"))
-        for w in learning.WEIGHTS
-    }  # fmt: skip
+    # Both weightings learn together from the same random draws: the initial samples, the trials'
+    # obstacles and exploration noise and the held-out obstacles are the same.
+    learned = learning.learn_together(evaluate, settings, rng, learning.WEIGHTS,
+                                      track=lambda items, total: progress.track(items, total, "learn-hyper trials"))
     done = learned[learn.weights]  # the one control executes
 
     # the landscape at the paper's obstacle, its optimum, valley and the margin's effect; and the
