@@ -1,7 +1,9 @@
 """Stage report for the arm: report.md and a self-contained report.html in reports/<run>/, with
 the metrics beside the paper's values, a sentence on each of the paper's claims, and the figures
 fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, fig_landscape.png,
-joints.png, gains_full.png, gains_position.png and mic_sensitivity.png.
+fig_field_maps.png, joints.png, gains_full.png, gains_position.png and mic_sensitivity.png. The
+claims judged per CrKR weighting get a column pair per weighting; the per-seed tables give both
+weightings, where the executed hand passed the obstacle, and the field map's numbers.
 
 runs/<run>/report.h5 records the sha256 of every file written, so that a report file edited or
 deleted afterwards makes the stage stale.
