@@ -180,6 +180,8 @@ BOUNDS = [
     ("arm", "learn_hyper.heldout", "10000", "10001", f"learn_hyper.heldout: {LE} 10000"),
     ("arm", "learn_hyper.probe_every", "1", "0", f"learn_hyper.probe_every: {GE} 1"),
     ("arm", "learn_hyper.temperature", repr(TINY), "0", f"learn_hyper.temperature: {GT} 0"),
+    ("arm", "learn_hyper.modes", "1", "0", f"learn_hyper.modes: {GE} 1"),
+    ("arm", "learn_hyper.modes", "4", "5", f"learn_hyper.modes: {LE} 4"),
     ("arm", "control.horizon", "1", "0", f"control.horizon: {GE} 1"),
     ("arm", "control.horizon", "80", "81", f"control.horizon: {LE} 80"),
     ("arm", "control.full.control_weight", repr(TINY), "0", f"control.full.control_weight: {GT} 0"),
@@ -392,7 +394,7 @@ ARM_DEFAULTS = {
         "runs": 5, "initial": 20, "trials": 800, "ridge": 0.5, "bandwidth": 0.02, "region": [0.05, 0.05, 0.05],
         "gamma_range": [300.0, 30000.0], "beta_range": [0.5, 10.0], "exploration": 0.3, "penalty": 20.0,
         "margin": 0.01, "landscape": 40, "heldout": 50, "probe_every": 20, "weights": "reward", "temperature": 2.0,
-        "greedy": "mean",
+        "greedy": "mean", "modes": 1,
     },
     "control": {
         "horizon": 10, "precision": "full", "full": {"control_weight": 1e-2},

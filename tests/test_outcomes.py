@@ -30,12 +30,13 @@ from tests.conftest import REPO, SMALL, lamic, run_shipped
 TOY = "configs/toy.yaml"  # its report.setups names toy_straight.yaml: one `run` makes both
 TOY_RUNS = ("toy", "toy_straight")
 ICUB = "configs/icub_transport.yaml"
-# The seed-0 landscape optimum at the paper's sizes, (gamma, beta) = (4030, 2.15): its rollout
-# passes 60.5 mm from the obstacle, clear of the 50 mm safety radius. Fixed here so that the
+# The seed-0 landscape optimum at the paper's sizes under the shipped tanh field map, (gamma,
+# beta) = (6463, 2.15) (crkr.h5 landscape_gamma, landscape_beta; under the joint map it was (4030,
+# 2.15)): its rollout passes 60 mm from the obstacle, clear of the 50 mm safety radius. Fixed here so that the
 # physical checks do not hang on what a 10-trial learn-hyper happens to learn; control.track =
 # configured makes the controller track train-cdmp's rollout under exactly this field.
 AVOIDING_FIELD = (
-    "--set", "train_cdmp.fields.fajen.gamma=4030", "--set", "train_cdmp.fields.fajen.beta=2.15",
+    "--set", "train_cdmp.fields.fajen.gamma=6463", "--set", "train_cdmp.fields.fajen.beta=2.15",
     "--set", "control.track=configured",
 )
 
@@ -101,8 +102,8 @@ def distance(path, obstacle):
 def test_the_field_keeps_the_hand_clear_of_the_obstacle_in_the_cdmp_and_in_the_executed_motion(arm):
     obstacle, safety = arm["obstacle"], arm["safety"]
     without = distance(arm["cdmp/rollouts/none/x"], obstacle)  # measured 15.9 mm: the bare DMP hits it
-    cdmp = distance(arm["cdmp/rollouts/fajen/x"], obstacle)  # measured 60.6 mm
-    executed = distance(arm["control/x"], obstacle)  # measured 61.2 mm
+    cdmp = distance(arm["cdmp/rollouts/fajen/x"], obstacle)  # about 60 mm at the paper's sizes
+    executed = distance(arm["control/x"], obstacle)
     assert arm["cdmp/rollouts/none/min_distance"] == pytest.approx(without, abs=1e-12)
     assert arm["cdmp/rollouts/fajen/min_distance"] == pytest.approx(cdmp, abs=1e-12)
     # the field moves the hand away, and by enough: outside the safety radius, planned and executed
