@@ -296,12 +296,12 @@ def verdict_blocks(rows: list[verdicts.Verdict], executed: str) -> list[tuple]:
     return blocks
 
 
-def field_map_table(cdmp: Artifact, crkr: Artifact, safety: float) -> tuple[list[str], list[list[str]]]:
+def field_map_table(cdmp: Artifact, crkr: Artifact) -> tuple[list[str], list[list[str]]]:
     """The field map and its damping against the tanh coordinates' Jacobian, and what each map
     leaves of the landscape."""
     a, c = cdmp.attrs, crkr.attrs
-    cells = {m: crkr.array(f"landscape/maps/{m}/min_distance", (None, None)) for m in FIELD_MAPS}
-    flung = {m: crkr.array(f"landscape/maps/{m}/saturated", (None, None)) > 0 for m in FIELD_MAPS}
+    stored = json.loads(c["metrics"])  # learn-hyper's counts of each map's landscape
+    grid_size = crkr.array("landscape/cost", (None, None)).size
     mu, sigma = float(a["map_damping"]), float(a["jacobian_xi_sv_min"])
     rows = [
         ["executed map, damping μ of its pseudo-inverse", f"{a['field_map']}, μ = {mu:g}"],
@@ -311,8 +311,8 @@ def field_map_table(cdmp: Artifact, crkr: Artifact, safety: float) -> tuple[list
          if a["field_map"] == "tanh" else "(the joint map damps J, not J_ξ)",
          f"{sigma**2 / (sigma**2 + mu**2):.3f}" if a["field_map"] == "tanh" else "—"],
         *[[f"{m} map: landscape cells keeping r unsaturated, farthest unsaturated pass",
-           f"{int(np.sum((cells[m] >= safety) & ~flung[m]))} of {cells[m].size}, "
-           f"{1e3 * float(np.max(np.where(flung[m], -np.inf, cells[m]))):.1f} mm"] for m in FIELD_MAPS],
+           f"{int(stored[f'landscape_{m}_safe_cells'][0])} of {grid_size}, {1e3 * stored[f'landscape_{m}_best_clearance'][0]:.1f} mm"]
+          for m in FIELD_MAPS],
         ["executed CrKR weighting, temperature T", f"{c['weights']}, T = {float(c['temperature']):g}"],
     ]
     damping = {k: crkr.array(f"landscape/damping/{k}", (None,)) for k in ("mu", "safe_cells", "saturated_cells", "best_clearance")}
@@ -335,7 +335,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         runs = seed_runs(config, inputs)
         per_seed, over = seed_tables(runs)
         executed = str(inputs["learn-hyper"].attrs["weights"])
-        maps_table = field_map_table(inputs["train-cdmp"], inputs["learn-hyper"], config.obstacle.safety_radius)
+        maps_table = field_map_table(inputs["train-cdmp"], inputs["learn-hyper"])
         mic_table = control_table(inputs["control"])
         crkr_table = learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)
         figures = drawing.result()
