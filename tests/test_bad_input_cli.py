@@ -309,9 +309,13 @@ def arm_demos(tmp_path_factory):
     root = tmp_path_factory.mktemp("from")
     (root / "configs").mkdir()
     shutil.copy(REPO / ICUB, root / ICUB)
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
-    proc = subprocess.run([*LAMIC, "demos", "-c", ICUB, "-q"], cwd=root, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    here = Path.cwd()
+    os.chdir(root)  # in-process, so that `make mutants` runs these tests too
+    try:
+        result = lamic("demos", "-c", ICUB, "-q")
+    finally:
+        os.chdir(here)
+    assert result.exit_code == 0, result.stderr
     shutil.copy(root / "runs" / "icub_transport" / "demos.h5", root / "d.h5")
     with h5py.File(root / "d.h5") as f:
         t, q, names = f["t"][()], f["q"][()], json.loads(f.attrs["joint_names"])
@@ -412,6 +416,7 @@ def toy_root(tmp_path_factory):
     [["train_cdmp.alpha=1e300"], ["demos.bump=1e300"], ["demos.goal=[1e308, -1e308]"]],
     ids=["alpha overflows the basis widths", "bump overflows the coupling", "goal overflows the velocities"],
 )
+@pytest.mark.spawns
 def test_a_refusal_after_numpy_warnings_is_one_line(toy_root, sets):
     """Real refusals that printed numpy's RuntimeWarnings (two lines each) before their line, in a
     fresh interpreter under Python's own warning filters."""
@@ -543,6 +548,7 @@ def test_an_error_message_is_one_printable_line_however_long():
     assert len(line) == len("lamic: error: ") + MAX_ERROR and line.endswith("…")  # a backstop: cut to MAX_ERROR characters
 
 
+@pytest.mark.spawns
 def test_the_cli_module_still_loads_no_numpy():
     code = "import sys, cli.main; print(sorted(m for m in ('numpy', 'h5py', 'pydantic') if m in sys.modules))"
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60)

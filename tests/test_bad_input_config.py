@@ -402,6 +402,7 @@ def test_the_yaml_bounds_are_exact():
     assert config_module.parse_yaml("a: =\n=: b\n", "x") == {"a": "=", "=": "b"}
 
 
+@pytest.mark.spawns
 def test_a_fifo_is_refused_at_once(tmp_path):
     fifo = tmp_path / "fifo.yaml"
     os.mkfifo(fifo)
