@@ -159,7 +159,7 @@ def _damped_pinv(jac, p_x, damping, out):
         out[j] = jac[0, j] * y0 + jac[1, j] * y1 + jac[2, j] * y2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # nogil: learn-hyper surveys its landscape on a second thread meanwhile
 def _rollouts(
     parents, rotations, translations, axes, columns, tip_joint, tip_offset,
     pull, kp, drag, gain, dt, start, start_velocity, half_range, centre, damping,

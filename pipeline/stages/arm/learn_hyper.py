@@ -59,6 +59,7 @@ crkr_<w>_<name>, each map's landscape as landscape_<map>_{safe_cells, best_clear
 from __future__ import annotations
 
 import json
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -162,22 +163,31 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         low=np.log([learn.gamma_range[0], learn.beta_range[0]]), high=np.log([learn.gamma_range[1], learn.beta_range[1]]),
         weights=learn.weights, temperature=learn.temperature, greedy=learn.greedy, modes=learn.modes,
     )  # fmt: skip
-    # Both weightings learn together from the same random draws: the initial samples, the trials'
-    # obstacles and exploration noise and the held-out obstacles are the same.
-    learned = learning.learn_together(evaluate, settings, rng, learning.WEIGHTS,
-                                      track=lambda items, total: progress.track(items, total, "learn-hyper trials"))
-    done = learned[learn.weights]  # the one control executes
-
-    # the landscape at the paper's obstacle, its optimum, valley and the margin's effect; and the
-    # same grid under the other field map, to compare the maps
+    # the landscape at the paper's obstacle, its optimum and valley; the same grid under the other
+    # field map, to compare the maps; and coarser grids over the map's damping
     g_axis, b_axis = land.log_grid(*learn.gamma_range, learn.landscape), land.log_grid(*learn.beta_range, learn.landscape)
-    scape = land.survey(evaluate, centre, g_axis, b_axis, batch=BATCH, share=REGRET)
-    grids = {m: scape.grid if m == evaluate.field_map else land.scores_at(evaluate.variant(m), centre, g_axis, b_axis, batch=BATCH)
-             for m in FIELD_MAPS}
-    grid, best = scape.grid, scape.best
     mu = config.train_cdmp.map_damping()
     coarse = (land.log_grid(*learn.gamma_range, SENSITIVITY_GRID), land.log_grid(*learn.beta_range, SENSITIVITY_GRID))
-    by_damping = [land.scores_at(evaluate.variant(damping=f * mu), centre, *coarse, batch=BATCH) for f in DAMPING_FACTORS]
+
+    def surveys():
+        scape = land.survey(evaluate, centre, g_axis, b_axis, batch=BATCH, share=REGRET)
+        grids = {m: scape.grid if m == evaluate.field_map else land.scores_at(evaluate.variant(m), centre, g_axis, b_axis, batch=BATCH)
+                 for m in FIELD_MAPS}
+        by_damping = [land.scores_at(evaluate.variant(damping=f * mu), centre, *coarse, batch=BATCH) for f in DAMPING_FACTORS]
+        return scape, grids, by_damping
+
+    # The surveys do not depend on learning and draw nothing at random: they run on a second thread
+    # while the loop runs (the compiled rollout releases the GIL), on a core the loop, mostly
+    # small Python-bound steps, leaves idle. Both weightings learn together from the same random
+    # draws: the initial samples, the trials' obstacles and exploration noise and the held-out
+    # obstacles are the same.
+    with ThreadPoolExecutor(max_workers=1) as beside:
+        surveyed = beside.submit(surveys)
+        learned = learning.learn_together(evaluate, settings, rng, learning.WEIGHTS,
+                                          track=lambda items, total: progress.track(items, total, "learn-hyper trials"))
+        scape, grids, by_damping = surveyed.result()
+    done = learned[learn.weights]  # the one control executes
+    grid, best = scape.grid, scape.best
     by_margin = land.margin_optima(grid["procrustes"], grid["min_distance"], grid["saturated"], g_axis, b_axis, MARGINS,
                                    safety=safety, penalty=learn.penalty)  # fmt: skip
     paper_here = evaluate(centre[None], np.log(np.array([PAPER])))
