@@ -100,11 +100,15 @@ def test_the_valley_with_a_negative_or_zero_optimum():
 def test_log_grid_and_evaluate_grid_edges():
     g = land.log_grid(0.5, 8.0, 5)
     np.testing.assert_allclose(g, [0.5, 1.0, 2.0, 4.0, 8.0], rtol=1e-15)
-    for bad in ((0.0, 1.0, 3), (2.0, 1.0, 3), (1.0, 2.0, 1), (-1.0, 2.0, 3)):
+    np.testing.assert_allclose(land.log_grid(0.5, 8.0, 2), [0.5, 8.0], rtol=1e-15)  # the fewest points: both ends
+    for bad in ((0.0, 1.0, 3), (2.0, 1.0, 3), (2.0, 2.0, 3), (1.0, 2.0, 1), (-1.0, 2.0, 3)):
         with pytest.raises(ValueError, match="need 0 < low < high"):
             land.log_grid(*bad)
     with pytest.raises(ValueError, match="batch must be >= 1"):
         land.evaluate_grid(lambda p: (p[:, 0],), g, g, batch=0)
     (one,) = land.evaluate_grid(lambda p: (p[:, 0] - p[:, 1],), g, g[:2], batch=1)
     np.testing.assert_array_equal(one, g[:, None] - g[None, :2])
+    whole = land.evaluate_grid(lambda p: {"d": p[:, 0] - p[:, 1], "s": p[:, 0] + p[:, 1]}, g, g[:2], batch=100)  # one batch
+    assert list(whole) == ["d", "s"]
+    np.testing.assert_array_equal(whole["s"], g[:, None] + g[None, :2])
     np.testing.assert_allclose(land.regret(np.array([2.0, 3.0]), 2.0), [0.0, 0.5], rtol=1e-15)

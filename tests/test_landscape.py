@@ -112,7 +112,8 @@ def test_the_survey_is_the_grid_its_optimum_the_refined_cost_and_the_valley():
     obstacle = np.array([0.3, -0.2, 0.7])
     gamma, beta = land.log_grid(300.0, 30000.0, 12), land.log_grid(0.5, 10.0, 9)
     evaluate = bowl_evaluator(obstacle)
-    scape = land.survey(evaluate, obstacle, gamma, beta, batch=50, share=0.10)
+    scape = land.survey(evaluate, obstacle, gamma, beta, batch=50, share=0.25)  # not valley's default share
+    assert scape.axis0 is gamma and scape.axis1 is beta
     (expected,) = land.evaluate_grid(smooth_cost, gamma, beta, batch=50)
     np.testing.assert_array_equal(scape.grid["cost"], expected)
     np.testing.assert_array_equal(scape.grid["min_distance"], 0.1 / expected)
@@ -122,7 +123,7 @@ def test_the_survey_is_the_grid_its_optimum_the_refined_cost_and_the_valley():
     np.testing.assert_array_equal(scape.best.refined, best.refined)
     assert scape.refined_cost == smooth_cost(best.refined[None])[0][0]
     assert scape.optimum_cost == min(best.cost, scape.refined_cost) and scape.refined_cost <= best.cost
-    mask, e0, e1 = land.valley(expected, gamma, beta, 0.10)
+    mask, e0, e1 = land.valley(expected, gamma, beta, 0.25)
     np.testing.assert_array_equal(scape.valley, mask)
     assert (scape.valley0, scape.valley1) == (e0, e1)
 
@@ -144,3 +145,10 @@ def test_a_larger_margin_moves_the_optimum_to_a_wider_pass():
         assert (table["procrustes"][k], table["min_distance"][k]) == (procrustes[best.index], distance[best.index])
     assert np.all(np.diff(table["min_distance"]) > 0) and np.all(table["min_distance"] >= 0.05 + table["margin"] - 1e-12)
     assert np.all(table["gamma"] < gamma[-1])  # never the saturated row
+    # flag each margin's optimum as flung: every rescoring must move off it, to a dearer cell
+    flung = saturated.copy()
+    for k in range(3):
+        flung[np.flatnonzero(gamma == table["gamma"][k])[0], np.flatnonzero(beta == table["beta"][k])[0]] = True
+    moved = land.margin_optima(procrustes, distance, flung, gamma, beta, (0.0, 0.01, 0.02), safety=0.05, penalty=20.0)
+    for k in range(3):
+        assert (moved["gamma"][k], moved["beta"][k]) != (table["gamma"][k], table["beta"][k]) and moved["cost"][k] >= table["cost"][k]
