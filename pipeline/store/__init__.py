@@ -62,7 +62,6 @@ from pipeline.store.publish import (
     TMP_MARK,
     Data,
     Publication,
-    publish_file,
     stage_file,
     write_artifact,
     write_file_atomic,
@@ -70,6 +69,6 @@ from pipeline.store.publish import (
 
 __all__ = [
     "HOLD_AT_ENV", "HOLD_ENV", "SCHEMA", "TMP_MARK", "Artifact", "Damaged", "Data", "Publication", "artifact_configs",
-    "canonical_json", "file_digest", "file_kind", "load", "publish_file", "sha256_bytes", "sha256_text", "stage_file",
+    "canonical_json", "file_digest", "file_kind", "load", "sha256_bytes", "sha256_text", "stage_file",
     "write_artifact", "write_file_atomic",
 ]

@@ -3,8 +3,8 @@
 ``Publication`` holds the outputs of one stage: an artifact (checked and built in memory by
 ``_prepare`` and ``_image``, sealed by pipeline.store.userblock) and its report files are written
 as temp files beside their final names (``<name>.tmp-<pid>``) and moved into place by one commit;
-``write_artifact``, ``write_file_atomic``, ``stage_file`` and ``publish_file`` are its one-file
-forms. Every OSError of writing is raised as a one-line LamicError naming the file.
+``write_artifact``, ``write_file_atomic`` and ``stage_file`` are its one-file forms. Every OSError
+of writing is raised as a one-line LamicError naming the file.
 
 The test hooks (HOLD_ENV, HOLD_AT_ENV) let tests interrupt a writer at a known point.
 """
@@ -101,18 +101,13 @@ def write_file_atomic(path: Path, data: bytes) -> str:
 
 def stage_file(path: Path, data: bytes) -> tuple[Path, str]:
     """Write bytes to a temp file beside ``path`` (not yet visible under its name); return the temp
-    file and the bytes' sha256. ``publish_file`` moves it into place; a locked run removes strays.
+    file and the bytes' sha256. ``Publication.commit`` moves it into place; a locked run removes strays.
     Raises the OSError of a write the disk refuses, with no temp file left (``Publication.file``
     turns it into a one-line LamicError)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_name(path)
     _write_new(tmp, data)
     return tmp, sha256_bytes(data)
-
-
-def publish_file(tmp: Path, path: Path) -> None:
-    """Move a file written by ``stage_file`` onto its final name, atomically."""
-    os.replace(tmp, path)
 
 
 def _tmp_name(path: Path) -> Path:
