@@ -7,11 +7,17 @@ is the median of ``--repeats`` calls in this process after one warm-up (the comp
 the robot model loaded once): the whole stage (both weightings learned, the landscape under both
 field maps, the damping sensitivity, the held-out scoring), one weighting's learning loop alone,
 and one landscape survey alone, so that their sum can be read against the whole.
+
+The stage runs its landscape surveys on a second thread beside the learning loop. It is also
+timed with that thread replaced by an inline executor (the surveys after the loop, as before),
+the two alternating call by call, with the median of the per-pair ratios: this machine is shared,
+and only a ratio measured side by side says what the thread saves.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import statistics
 import sys
 import tempfile
@@ -40,6 +46,39 @@ def median_time(call, repeats: int) -> float:
         call()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+class Inline:
+    """A stand-in for ThreadPoolExecutor that runs each submitted call at once, in the caller."""
+
+    def __init__(self, max_workers=None):
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def submit(self, call, *args):
+        future = concurrent.futures.Future()
+        future.set_result(call(*args))
+        return future
+
+
+def paired(beside, inline, repeats: int) -> tuple[float, float, float]:
+    """Medians of two calls alternated ``repeats`` times after a warm-up of each, and the median
+    of their per-pair ratios inline / beside."""
+    beside(), inline()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        beside()
+        middle = time.perf_counter()
+        inline()
+        times.append((middle - start, time.perf_counter() - middle))
+    a, b = zip(*times)
+    return statistics.median(a), statistics.median(b), statistics.median(y / x for x, y in times)
 
 
 def main() -> int:
@@ -71,6 +110,18 @@ def main() -> int:
     print("| row | median (s) |\n|---|---|")
     for name, call in rows.items():
         print(f"| {name} | {median_time(call, args.repeats):.2f} |")
+
+    def inline():
+        threaded, learn_hyper.ThreadPoolExecutor = learn_hyper.ThreadPoolExecutor, Inline
+        try:
+            return rows_stage()
+        finally:
+            learn_hyper.ThreadPoolExecutor = threaded
+
+    rows_stage = rows["learn-hyper stage, paper size, both weightings (in-process)"]
+    beside, after, ratio = paired(rows_stage, inline, args.repeats)
+    print(f"| the stage, surveys beside the loop / after it (alternating, {args.repeats} pairs) | {beside:.2f} / {after:.2f} |")
+    print(f"| median per-pair ratio, after / beside | {ratio:.3f} |")
     return 0
 
 
