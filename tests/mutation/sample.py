@@ -4,8 +4,9 @@
 
 draws K mutants (all of them if fewer) uniformly from every module whose name matches REGEX,
 using `mutmut results --all true` from the mutants/ campaign in the working directory. Run the
-ones still to judge (`mutmut run $(cat sample.txt)`; mutmut skips those already killed) and
-score them with `summary.py --only sample.txt`, which adds each module's 95 % Wilson interval.
+ones still to judge (`mutmut run NAME ...` reruns every mutant it is given, killed or not, so give
+it those not yet killed) and score them with `summary.py --only sample.txt`, which adds each
+module's 95 % Wilson interval.
 """
 
 from __future__ import annotations
