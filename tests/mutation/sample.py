@@ -35,5 +35,6 @@ def main(pattern: str, k: int, seed: int) -> int:
 
 if __name__ == "__main__":
     if len(sys.argv) != 4 or not (sys.argv[2].isdigit() and sys.argv[3].isdigit()):
-        sys.exit("usage: python tests/mutation/sample.py REGEX K SEED  (K and SEED whole numbers)")
+        print("usage: python tests/mutation/sample.py REGEX K SEED  (K and SEED whole numbers)", file=sys.stderr)
+        sys.exit(2)
     sys.exit(main(sys.argv[1], int(sys.argv[2]), int(sys.argv[3])))
