@@ -65,6 +65,7 @@ LT = "Input should be less than"
 BOUNDS = [
     ("toy", "run.seed", "0", "-1", f"run.seed: {GE} 0"),
     ("toy", "obstacle.safety_radius", repr(TINY), "0", f"obstacle.safety_radius: {GT} 0"),
+    ("toy", "obstacle.radius", "0", repr(BELOW0), f"obstacle.radius: {GE} 0"),
     ("toy", "obstacle.position", None, "[0.3]", "obstacle.position: List should have at least 2 items"),
     ("toy", "obstacle.position", None, "[0.3, 0, 0, 0]", "obstacle.position: List should have at most 3 items"),
     ("toy", "demos.start", None, "[0.0]", "demos.start: List should have at least 2 items"),
@@ -107,6 +108,7 @@ BOUNDS = [
     ("arm", "robot.base_rpy", None, "[0, 0]", "robot.base_rpy: List should have at least 3 items"),
     ("arm", "robot.base_rpy", None, "[0, 0, 0, 0]", "robot.base_rpy: List should have at most 3 items"),
     ("arm", "obstacle.safety_radius", repr(TINY), "0", f"obstacle.safety_radius: {GT} 0"),
+    ("arm", "obstacle.radius", "0", repr(BELOW0), f"obstacle.radius: {GE} 0"),
     ("arm", "obstacle.position", None, "[0.3]", "obstacle.position: List should have at least 2 items"),
     ("arm", "obstacle.position", None, "[0.3, 0, 0, 0]", "obstacle.position: List should have at most 3 items"),
     ("arm", "demos.count", "1", "0", f"demos.synthetic.count: {GE} 1"),

@@ -35,6 +35,7 @@ from pipeline.config.sections import (
     Name,
     NonNegative,
     Obstacle,
+    SceneList,
     PathText,
     Positive,
     ReportSection,
@@ -326,7 +327,8 @@ class ArmConfig(Experiment):
 
     run: RunSection
     robot: UrdfRobot
-    obstacle: Obstacle
+    obstacle: Obstacle | None = None
+    obstacles: SceneList | None = None
     demos: Annotated[SyntheticDemos | FileDemos, Field(discriminator="kind")]
     fit: Fit = Fit()
     fuse: Fuse = Fuse()
@@ -338,8 +340,10 @@ class ArmConfig(Experiment):
 
     @model_validator(mode="after")
     def _dimensions(self):
-        if len(self.obstacle.position) != 3:
-            raise ValueError("obstacle.position needs 3 coordinates for an arm")
+        # the hand's start and goal, and a recording's duration, are known only to the stages,
+        # which check them (stages.arm.scene); a path must cover the synthetic demos' longest
+        longest = self.demos.longest if isinstance(self.demos, SyntheticDemos) else 0.0
+        self.check_scene(3, longest, " for an arm")
         n = len(self.robot.joints)
         if isinstance(self.demos, SyntheticDemos):
             demos = self.demos

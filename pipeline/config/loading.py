@@ -103,6 +103,8 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
     kind = raw.get("robot", {}).get("kind") if isinstance(raw.get("robot"), dict) else None
     if not isinstance(kind, str) or kind not in MODELS:  # a list or mapping is no kind (and unhashable)
         raise LamicError(f"{path}: robot.kind: expected one of {', '.join(map(repr, MODELS))} (got {echo(kind)})")
+    if "obstacle" not in raw and "obstacles" not in raw:  # where pydantic would name it, after robot
+        raise LamicError(f"{path}: obstacle: Field required (one obstacle; or obstacles, a list of them)")
     _resolve_paths(raw, path.parent)
     try:
         config = MODELS[kind].model_validate(raw)
@@ -125,6 +127,7 @@ def _resolve_paths(raw: dict, folder: Path) -> None:
 
 
 def section_dump(config: Config, names: tuple[str, ...]) -> dict:
-    """The validated sections ``names`` as plain JSON-ready data, defaults included."""
+    """The validated sections ``names`` as plain JSON-ready data, defaults included; a section the
+    config leaves out and that has no default (``obstacles`` beside ``obstacle``) is left out."""
     data = config.model_dump(mode="json")
-    return {name: data[name] for name in names}
+    return {name: data[name] for name in names if data[name] is not None}

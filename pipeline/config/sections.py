@@ -11,7 +11,7 @@ import functools
 import math
 from typing import Annotated
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, model_serializer, model_validator
 
 from pipeline.config.limits import MAX_MAGNITUDE, MAX_NAME, MAX_PATH, MAX_SEED, MIN_DURATION
 from pipeline.names import RULE, RUN_NAME
@@ -69,11 +69,122 @@ class RunSection(Section):
     seed: Seed = 0
 
 
-class Obstacle(Section):
-    """A point obstacle in the world frame (m) and the distance to keep from it (m)."""
+Waypoint = Annotated[list[Coordinate], Field(min_length=3, max_length=4)]  # [t, x, y] or [t, x, y, z]
+MAX_WAYPOINTS = 1000  # a path's waypoints: a motion of 8 s at the arm's 50 Hz has 400 samples
 
-    position: Point
+
+class Obstacle(Section):
+    """An obstacle in the world frame: a sphere of ``radius`` (m; 0, the default, is the paper's
+    point) and the ``safety_radius`` (m) to keep from its surface.
+
+    Its centre stands at ``position``, moves from there at a constant ``velocity`` (m/s), or follows
+    ``path``, waypoints [t, x, y(, z)] (s, m) with increasing times, linearly interpolated
+    (core.scene). A path gives the position, so ``position`` is then left out. The experiment
+    checks that a path covers the motion's time and that no obstacle starts on the start or sits
+    on the goal.
+
+    Keys left at their defaults are left out of the stages' config hash (``_compact``), so that a
+    config of one static point obstacle hashes as it did before scenes existed (issue 23).
+    """
+
+    position: Point | None = None
     safety_radius: Length = 0.05
+    radius: Margin = 0.0
+    velocity: Point | None = None
+    path: Annotated[list[Waypoint], Field(min_length=2, max_length=MAX_WAYPOINTS)] | None = None
+
+    @model_validator(mode="after")
+    def _one_motion(self):
+        if self.path is None and self.position is None:
+            raise ValueError("give position (or a path)")
+        if self.path is not None and (self.position is not None or self.velocity is not None):
+            raise ValueError("a path gives the position and the velocity: leave out position and velocity")
+        if self.velocity is not None and len(self.velocity) != len(self.position):
+            raise ValueError(f"velocity needs {len(self.position)} coordinates, as position has")
+        if self.path is not None:
+            if len({len(w) for w in self.path}) != 1:
+                raise ValueError("path: every waypoint needs the same number of coordinates")
+            times = [w[0] for w in self.path]
+            if not all(a < b for a, b in zip(times, times[1:])):
+                raise ValueError(f"path: waypoint times must increase, got {', '.join(f'{t:g}' for t in times[:6])}")
+        return self
+
+    @model_serializer(mode="wrap")
+    def _compact(self, handler):
+        data = handler(self)
+        for key, default in (("radius", 0.0), ("velocity", None), ("path", None)):
+            if data.get(key) == default:
+                data.pop(key, None)
+        if data.get("position") is None:
+            data.pop("position", None)
+        return data
+
+    @property
+    def dim(self) -> int:
+        """2 or 3: the number of coordinates of its centre."""
+        return len(self.position) if self.position is not None else len(self.path[0]) - 1
+
+    @property
+    def moving(self) -> bool:
+        return self.path is not None or (self.velocity is not None and any(self.velocity))
+
+    def centre_at(self, t: float) -> list[float]:
+        """The centre at time t (s), m: where a path or a velocity puts it."""
+        if self.path is None:
+            velocity = self.velocity or [0.0] * len(self.position)
+            return [p + t * v for p, v in zip(self.position, velocity)]
+        times = [w[0] for w in self.path]
+        i = max(0, min(len(times) - 2, sum(1 for s in times if s <= t) - 1))
+        (t0, *a), (t1, *b) = self.path[i], self.path[i + 1]
+        return [p + (t - t0) * (q - p) / (t1 - t0) for p, q in zip(a, b)]
+
+    def covers(self, duration: float) -> bool:
+        """Whether its motion is defined over [0, duration] s: a path must span it."""
+        return self.path is None or (self.path[0][0] <= 0.0 and self.path[-1][0] >= duration)
+
+
+MAX_OBSTACLES = 20  # obstacles of a scene: each costs a field term per control point and step
+
+
+def scene_checks(obstacles: list[Obstacle], key: str, dim: int, duration: float, why: str = "") -> None:
+    """The refusals every experiment makes of its scene's own values: coordinates and a path's cover.
+
+    ``key`` is the config key of the list (``obstacles``) or of the shorthand (``obstacle``); ``why``
+    says where ``dim`` comes from. Raises ValueError naming the obstacle.
+    """
+    for i, obstacle in enumerate(obstacles):
+        name = obstacle_key(key, i)
+        if obstacle.dim != dim:
+            given = "position" if obstacle.position is not None else "path"
+            raise ValueError(f"{name}.{given} needs {dim} coordinates{why}, got {obstacle.dim}")
+        if not obstacle.covers(duration):
+            raise ValueError(f"{name}.path runs from t = {obstacle.path[0][0]:g} s to {obstacle.path[-1][0]:g} s;"
+                             f" it must cover the motion, 0 to {duration:g} s")
+
+
+def obstacle_key(key: str, index: int) -> str:
+    """How a message names obstacle ``index``: ``obstacles.1``, or ``obstacle`` for the shorthand."""
+    return f"{key}.{index}" if key == "obstacles" else key
+
+
+def ends_clear(obstacles, key: str, ends: list[tuple]) -> str | None:
+    """Why the motion would start or end in collision, or None.
+
+    ``ends`` holds (point m, time s, its name, verb) for each end of the motion, e.g.
+    (demos.start, 0, "demos.start", "start"): no obstacle's centre may lie within its radius plus
+    its safety radius of an end at that time. The config checks the ends it knows (the toy's); the
+    arm's stages check the hand's.
+    """
+    for i, obstacle in enumerate(obstacles):
+        keep = obstacle.radius + obstacle.safety_radius
+        inside = (f"inside the safety radius {keep:g} m" if not obstacle.radius else
+                  f"inside its radius plus safety radius, {keep:g} m")
+        for point, at, where, verb in ends:
+            gap = math.dist(point, obstacle.centre_at(at))
+            if gap <= keep:
+                what = "position" if not obstacle.moving else f"centre at t = {at:g} s"
+                return f"{obstacle_key(key, i)}.{what} lies {gap:.3g} m from {where}, {inside}: the motion would {verb} in collision"
+    return None
 
 
 class KhatibField(Section):
@@ -148,3 +259,24 @@ class Experiment(Section):
     def overrides(self) -> tuple[str, ...]:
         """The ``--set`` overrides it was loaded with, in order."""
         return self._overrides
+
+    @property
+    def scene(self) -> tuple[Obstacle, ...]:
+        """Every obstacle: the ``obstacles`` list, or the one ``obstacle`` of the shorthand."""
+        return tuple(self.obstacles) if self.obstacles is not None else (self.obstacle,)
+
+    @property
+    def scene_key(self) -> str:
+        """The config key the scene was given under, for messages."""
+        return "obstacles" if self.obstacles is not None else "obstacle"
+
+    def check_scene(self, dim: int, duration: float, why: str = "") -> None:
+        """Refuse a scene given twice or not at all, then ``scene_checks`` (called by each
+        experiment's validator)."""
+        if (self.obstacle is None) == (self.obstacles is None):
+            raise ValueError("give the obstacles as a list under obstacles, or one under obstacle; not both, not neither")
+        scene_checks(list(self.scene), self.scene_key, dim, duration, why)
+
+
+# The scene of a config: the ``obstacles`` list, or ``obstacle``, its one-obstacle shorthand.
+SceneList = Annotated[list[Obstacle], Field(min_length=1, max_length=MAX_OBSTACLES)]

@@ -18,6 +18,8 @@ from pipeline.config.sections import (
     Length,
     Margin,
     Obstacle,
+    ends_clear,
+    SceneList,
     PathText,
     Point,
     ReportSection,
@@ -131,7 +133,8 @@ class ToyConfig(Experiment):
 
     run: RunSection
     robot: PointRobot
-    obstacle: Obstacle
+    obstacle: Obstacle | None = None
+    obstacles: SceneList | None = None
     demos: ToyDemos
     train_cdmp: TrainCdmp
     evaluate: Evaluate = Evaluate()
@@ -143,19 +146,14 @@ class ToyConfig(Experiment):
         dim = self.robot.dim
         if self.scan.durations[0] / self.demos.dt < 2.0:
             raise ValueError(f"scan.durations: {self.scan.durations[0]:g} s is less than 2 steps of demos.dt")
-        for key, value in (
-            ("obstacle.position", self.obstacle.position),
-            ("demos.start", self.demos.start),
-            ("demos.goal", self.demos.goal),
-        ):
+        self.check_scene(dim, self.demos.duration, " (robot.dim)")
+        for key, value in (("demos.start", self.demos.start), ("demos.goal", self.demos.goal)):
             if len(value) != dim:
                 raise ValueError(f"{key} needs {dim} coordinates (robot.dim), got {len(value)}")
-        start_gap = math.dist(self.demos.start, self.obstacle.position)
-        if start_gap <= self.obstacle.safety_radius:
-            raise ValueError(
-                f"obstacle.position lies {start_gap:.3g} m from demos.start, inside the safety "
-                f"radius {self.obstacle.safety_radius:g} m: the motion would start in collision"
-            )
+        ends = [(self.demos.start, 0.0, "demos.start", "start"), (self.demos.goal, self.demos.duration, "demos.goal", "end")]
+        collision = ends_clear(self.scene, self.scene_key, ends)
+        if collision:
+            raise ValueError(collision)
         return self
 
     @model_validator(mode="after")

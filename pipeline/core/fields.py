@@ -1,4 +1,5 @@
-"""Obstacle coupling terms: the Fajen steering field (12)-(14) and the Khatib potential (32).
+"""Obstacle coupling terms: the Fajen steering field (12)-(14) and the Khatib potential (32), for
+one obstacle and for a scene of several, sized and moving ones (``fajen_scene``, ``khatib_scene``).
 
 Both take positions and velocities in Cartesian space, vectorised over any leading dimensions:
 ``x`` and ``xd`` of shape (..., d) with d = 2 or 3, the obstacle ``o`` of shape (d,) or (..., d),
@@ -110,12 +111,15 @@ def _cross_norm2(a: np.ndarray, xd: np.ndarray) -> np.ndarray:
     return (c * c).sum(axis=-1)
 
 
-def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.ndarray:
+def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float, radius: float = 0.0) -> np.ndarray:
     """Khatib's repulsive potential as a coupling term, p = -grad U of eq. (32).
 
-    U = eta/2 (1/rho - 1/rho0)^2 for rho = |x - o| <= rho0 and 0 beyond, so
-    p = eta (1/rho - 1/rho0) (x - o) / rho^3 inside rho0 and exactly 0 outside. At x = o the
-    direction is undefined and p is set to 0.
+    U = eta/2 (1/rho - 1/rho0)^2 for rho <= rho0 and 0 beyond, rho the distance to the obstacle's
+    surface, |x - o| - radius (Khatib 1986 measures it to the nearest point of the obstacle). So
+    p = eta (1/rho - 1/rho0) / rho^2 (x - o) / |x - o| inside rho0 and exactly 0 outside; for a
+    point (radius 0) that is eta (1/rho - 1/rho0) (x - o) / rho^3, evaluated as written. On or
+    inside the surface (rho <= 0) U is undefined and p is set to 0, as at x = o for a point: a
+    rollout there has collided, which the metrics count.
 
     Parameters
     ----------
@@ -125,6 +129,8 @@ def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.n
         Gain, >= 0, m^4.
     rho0 : float or ndarray, shape (...)
         Threshold distance, m, > 0.
+    radius : float or ndarray, shape (...)
+        The obstacle's radius, m, >= 0.
 
     Returns
     -------
@@ -134,8 +140,90 @@ def khatib(x: np.ndarray, obstacle: np.ndarray, eta: float, rho0: float) -> np.n
     o = np.asarray(obstacle, dtype=float)
     _check_dims(x, None, o)
     away = x - o
-    rho = np.linalg.norm(away, axis=-1)
+    centre = np.linalg.norm(away, axis=-1)
+    rho = centre - radius
     inside = (rho <= rho0) & (rho > 0)
     safe = np.where(inside, rho, 1.0)
-    gain = np.where(inside, eta * (1.0 / safe - 1.0 / rho0) / safe**3, 0.0)
+    # radius 0: the point form rho^3 exactly as eq. (32) was always evaluated here
+    cube = np.where(np.asarray(radius) == 0, safe**3, safe**2 * np.where(inside, centre, 1.0))
+    gain = np.where(inside, eta * (1.0 / safe - 1.0 / rho0) / cube, 0.0)
     return gain[..., None] * away
+
+
+def distance_factor(x: np.ndarray, centre: np.ndarray, radius, falloff: float) -> np.ndarray:
+    """exp(-k d), d = max(|x - c| - r, 0) the distance to the obstacle's surface: how much a
+    far obstacle may steer (issue 23). x (..., d), centre (..., d) m -> (...); k = falloff, 1/m."""
+    gap = np.maximum(np.linalg.norm(np.asarray(x, dtype=float) - centre, axis=-1) - radius, 0.0)
+    return np.exp(-falloff * gap)
+
+
+def fajen_scene(
+    x: np.ndarray,
+    xd: np.ndarray,
+    centres: np.ndarray,
+    rates: np.ndarray,
+    radii: np.ndarray,
+    gamma,
+    beta,
+    *,
+    falloff: float = 0.0,
+    cutoff: bool = False,
+) -> np.ndarray:
+    """The Fajen field of a scene of M spheres, possibly moving: the sum of one term per obstacle.
+
+    Summing the coupling terms of several obstacles is Hoffmann et al. (2009, ICRA), section IV.
+    Each term is ``fajen`` with the steering angle taken towards the obstacle's centre and between
+    (o - x) and the velocity relative to the obstacle, xd - od (Hoffmann et al.'s moving
+    obstacles), and scaled by ``distance_factor`` of the surface distance, so that far obstacles
+    stop steering. With falloff 0 the factor is 1 and skipped, so one static point is eq. (12)
+    exactly, bit for bit.
+
+    Parameters
+    ----------
+    x, xd : ndarray, shape (..., d)
+        m, m/s.
+    centres, rates : ndarray, shape (..., M, d) or (M, d)
+        The obstacles' centres (m) and velocities (m/s) at this instant.
+    radii : ndarray, shape (..., M) or (M,)
+        m.
+    gamma, beta
+        As for ``fajen``.
+    falloff : float
+        k of the distance factor, 1/m, >= 0.
+    cutoff : bool
+        As for ``fajen``.
+
+    Returns
+    -------
+    ndarray, shape (..., d)
+    """
+    centres = np.asarray(centres, dtype=float)
+    rates = np.asarray(rates, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    total = None
+    for m in range(centres.shape[-2]):
+        p = fajen(x, xd - rates[..., m, :], centres[..., m, :], gamma, beta, cutoff=cutoff)
+        if falloff:
+            p = p * distance_factor(x, centres[..., m, :], radii[..., m], falloff)[..., None]
+        total = p if total is None else total + p
+    return total
+
+
+def khatib_scene(
+    x: np.ndarray, centres: np.ndarray, radii: np.ndarray, eta, rho0, *, falloff: float = 0.0
+) -> np.ndarray:
+    """Khatib's potential of a scene of M spheres: the sum of ``khatib`` over the obstacles at their
+    current centres, each scaled by ``distance_factor`` (skipped at falloff 0). It depends on
+    positions only, so a moving obstacle enters through its centre at this instant.
+
+    x (..., d) m; centres (..., M, d) or (M, d) m; radii (..., M) or (M,) m -> (..., d).
+    """
+    centres = np.asarray(centres, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    total = None
+    for m in range(centres.shape[-2]):
+        p = khatib(x, centres[..., m, :], eta, rho0, radii[..., m])
+        if falloff:
+            p = p * distance_factor(x, centres[..., m, :], radii[..., m], falloff)[..., None]
+        total = p if total is None else total + p
+    return total

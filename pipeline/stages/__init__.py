@@ -20,7 +20,7 @@ TOY = (
     Stage(
         name="train-cdmp",
         output="cdmp.h5",
-        sections=("robot", "obstacle", "train_cdmp"),
+        sections=("robot", "obstacle", "obstacles", "train_cdmp"),
         inputs=("demos",),
         stochastic=False,
         module="toy.train_cdmp",
@@ -30,7 +30,7 @@ TOY = (
     Stage(
         name="evaluate",
         output="metrics.h5",
-        sections=("obstacle", "demos", "evaluate"),
+        sections=("obstacle", "obstacles", "demos", "evaluate"),
         inputs=("demos", "train-cdmp"),
         stochastic=False,
         module="toy.evaluate",
@@ -40,7 +40,7 @@ TOY = (
     Stage(
         name="scan",
         output="scan.h5",
-        sections=("robot", "obstacle", "demos", "train_cdmp", "evaluate", "scan"),
+        sections=("robot", "obstacle", "obstacles", "demos", "train_cdmp", "evaluate", "scan"),
         inputs=(),
         stochastic=False,
         module="toy.scan",
@@ -87,7 +87,7 @@ ARM = (
     Stage(
         name="train-cdmp",
         output="cdmp.h5",
-        sections=("robot", "obstacle", "train_cdmp"),
+        sections=("robot", "obstacle", "obstacles", "train_cdmp"),
         inputs=("fuse",),
         stochastic=False,
         module="arm.train_cdmp",
@@ -97,7 +97,7 @@ ARM = (
     Stage(
         name="learn-hyper",
         output="crkr.h5",
-        sections=("robot", "obstacle", "train_cdmp", "learn_hyper"),
+        sections=("robot", "obstacle", "obstacles", "train_cdmp", "learn_hyper"),
         inputs=("train-cdmp",),
         stochastic=True,
         module="arm.learn_hyper",
@@ -117,7 +117,7 @@ ARM = (
     Stage(
         name="evaluate",
         output="metrics.h5",
-        sections=("robot", "obstacle", "evaluate"),
+        sections=("robot", "obstacle", "obstacles", "evaluate"),
         inputs=("fuse", "train-cdmp", "learn-hyper", "control"),
         stochastic=False,
         module="arm.evaluate",
@@ -127,7 +127,7 @@ ARM = (
     Stage(
         name="report",
         output="report.h5",
-        sections=("robot", "report", "obstacle"),
+        sections=("robot", "report", "obstacle", "obstacles"),
         inputs=("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate"),
         stochastic=False,
         module="arm.report",
