@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Annotated
+from typing import Annotated, ClassVar
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, model_serializer, model_validator
 
@@ -21,6 +21,22 @@ class Section(BaseModel):
     """Base of every config model: strict types, no unknown keys, no NaN or infinity."""
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+
+
+class Extended(Section):
+    """A section that gained keys after its artifacts were first published: a key left at its
+    ``NEW_DEFAULTS`` value is left out of the dump, so the stages' config hash, and with it every
+    artifact of a config that does not use the key, stays as it was (issue 23's scenes)."""
+
+    NEW_DEFAULTS: ClassVar[dict] = {}
+
+    @model_serializer(mode="wrap")
+    def _compact(self, handler):
+        data = handler(self)
+        for key, default in self.NEW_DEFAULTS.items():
+            if key in data and data[key] == default:
+                del data[key]
+        return data
 
 
 Positive = Annotated[float, Field(gt=0)]
@@ -73,7 +89,7 @@ Waypoint = Annotated[list[Coordinate], Field(min_length=3, max_length=4)]  # [t,
 MAX_WAYPOINTS = 1000  # a path's waypoints: a motion of 8 s at the arm's 50 Hz has 400 samples
 
 
-class Obstacle(Section):
+class Obstacle(Extended):
     """An obstacle in the world frame: a sphere of ``radius`` (m; 0, the default, is the paper's
     point) and the ``safety_radius`` (m) to keep from its surface.
 
@@ -83,15 +99,23 @@ class Obstacle(Section):
     checks that a path covers the motion's time and that no obstacle starts on the start or sits
     on the goal.
 
-    Keys left at their defaults are left out of the stages' config hash (``_compact``), so that a
-    config of one static point obstacle hashes as it did before scenes existed (issue 23).
+    Its keys of issue 23 left at their defaults are left out of the stages' config hash (Extended).
     """
+
+    NEW_DEFAULTS: ClassVar[dict] = {"radius": 0.0, "velocity": None, "path": None}
 
     position: Point | None = None
     safety_radius: Length = 0.05
     radius: Margin = 0.0
     velocity: Point | None = None
     path: Annotated[list[Waypoint], Field(min_length=2, max_length=MAX_WAYPOINTS)] | None = None
+
+    @model_serializer(mode="wrap")
+    def _compact(self, handler):  # Extended's, and position when a path replaces it
+        data = Extended._compact(self, handler)
+        if data.get("position", 0) is None:
+            del data["position"]
+        return data
 
     @model_validator(mode="after")
     def _one_motion(self):
@@ -108,16 +132,6 @@ class Obstacle(Section):
             if not all(a < b for a, b in zip(times, times[1:])):
                 raise ValueError(f"path: waypoint times must increase, got {', '.join(f'{t:g}' for t in times[:6])}")
         return self
-
-    @model_serializer(mode="wrap")
-    def _compact(self, handler):
-        data = handler(self)
-        for key, default in (("radius", 0.0), ("velocity", None), ("path", None)):
-            if data.get(key) == default:
-                data.pop(key, None)
-        if data.get("position") is None:
-            data.pop("position", None)
-        return data
 
     @property
     def dim(self) -> int:
@@ -154,6 +168,11 @@ def scene_checks(obstacles: list[Obstacle], key: str, dim: int, duration: float,
     """
     for i, obstacle in enumerate(obstacles):
         name = obstacle_key(key, i)
+        if obstacle.safety_radius != obstacles[0].safety_radius:
+            # the safety radius is the robot's margin (its tracking error and the fusion's), not the
+            # obstacle's: an obstacle's size is its radius
+            raise ValueError(f"{name}.safety_radius: {obstacle.safety_radius:g} m differs from {obstacle_key(key, 0)}'s"
+                             f" {obstacles[0].safety_radius:g} m; a scene keeps one safety radius (give sizes as radius)")
         if obstacle.dim != dim:
             given = "position" if obstacle.position is not None else "path"
             raise ValueError(f"{name}.{given} needs {dim} coordinates{why}, got {obstacle.dim}")
@@ -187,23 +206,31 @@ def ends_clear(obstacles, key: str, ends: list[tuple]) -> str | None:
     return None
 
 
-class KhatibField(Section):
-    """Khatib's potential (32): gain eta (m^4) and threshold distance rho0 (m)."""
+class KhatibField(Extended):
+    """Khatib's potential (32): gain eta (m^4) and threshold distance rho0 (m); ``falloff`` k (1/m)
+    scales each obstacle's term by exp(-k d), d its surface distance (core.fields.distance_factor)."""
+
+    NEW_DEFAULTS: ClassVar[dict] = {"falloff": 0.0}
 
     eta: NonNegative
     rho0: Length
+    falloff: Margin = 0.0
 
 
-class FajenField(Section):
+class FajenField(Extended):
     """Fajen's steering field (12)-(14): strength gamma (s) and angular decay beta (1/rad).
 
     ``cutoff``: zero the field once the obstacle is behind the motion (phi >= pi/2). It is not in
-    eq. (12), so the default is False; see core.fields.fajen.
+    eq. (12), so the default is False; see core.fields.fajen. ``falloff``: as for KhatibField; 0 is
+    eq. (12) exactly.
     """
+
+    NEW_DEFAULTS: ClassVar[dict] = {"falloff": 0.0}
 
     gamma: NonNegative
     beta: Positive
     cutoff: bool = False
+    falloff: Margin = 0.0
 
 
 class Fields(Section):
@@ -264,6 +291,11 @@ class Experiment(Section):
     def scene(self) -> tuple[Obstacle, ...]:
         """Every obstacle: the ``obstacles`` list, or the one ``obstacle`` of the shorthand."""
         return tuple(self.obstacles) if self.obstacles is not None else (self.obstacle,)
+
+    @property
+    def safety_radius(self) -> float:
+        """The distance, m, to keep from every obstacle's surface: one per scene (scene_checks)."""
+        return self.scene[0].safety_radius
 
     @property
     def scene_key(self) -> str:

@@ -146,7 +146,8 @@ class ToyConfig(Experiment):
         dim = self.robot.dim
         if self.scan.durations[0] / self.demos.dt < 2.0:
             raise ValueError(f"scan.durations: {self.scan.durations[0]:g} s is less than 2 steps of demos.dt")
-        self.check_scene(dim, self.demos.duration, " (robot.dim)")
+        # a path must cover the scan's longest motion too
+        self.check_scene(dim, max(self.demos.duration, self.scan.durations[-1]), " (robot.dim)")
         for key, value in (("demos.start", self.demos.start), ("demos.goal", self.demos.goal)):
             if len(value) != dim:
                 raise ValueError(f"{key} needs {dim} coordinates (robot.dim), got {len(value)}")

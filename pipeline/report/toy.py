@@ -70,9 +70,18 @@ def describe(setup: dict) -> str:
     """The demonstration and the obstacle in words, e.g. for a table's caption."""
     path = "a straight minimum-jerk path" if setup["bump"] == 0 else f"a minimum-jerk path with a {setup['bump']:g} m sine bump"
     point = lambda p: "(" + ", ".join(f"{c:g}" for c in p) + ")"  # noqa: E731
+    if "obstacle" in setup:
+        where = f"obstacle at {point(setup['obstacle'])}"
+    else:
+        def one(o: dict) -> str:
+            at = point(o["position"]) if "position" in o else f"on a path of {len(o['path'])} waypoints"
+            size = f", radius {o['radius']:g} m" if o.get("radius") else ""
+            moving = f", moving at {point(o['velocity'])} m/s" if o.get("velocity") and any(o["velocity"]) else ""
+            return at + size + moving
+        where = f"{len(setup['obstacles'])} obstacle(s): " + "; ".join(one(o) for o in setup["obstacles"])
     return (
         f"{path} from {point(setup['start'])} to {point(setup['goal'])} in {setup['duration']:g} s; "
-        f"obstacle at {point(setup['obstacle'])}, safety radius {setup['safety_radius']:g} m"
+        f"{where}, safety radius {setup['safety_radius']:g} m"
     )
 
 
@@ -324,21 +333,40 @@ def scan_figure(
     return _png(fig)
 
 
+def _draw_scene(ax, obstacles: list[tuple[np.ndarray, float]], safety: float, point) -> None:
+    """Each obstacle's body (filled) and safety ring (dashed) at each of its instants."""
+    for i, (centres, radius) in enumerate(obstacles):
+        moving = centres.shape[0] > 1
+        if moving:
+            ax.plot(centres[:, 0], centres[:, 1], color="0.4", lw=0.8, ls="-.")
+        for s, centre in enumerate(centres):
+            fade = 0.25 + 0.75 * s / max(1, centres.shape[0] - 1) if moving else 1.0
+            first = s == centres.shape[0] - 1
+            what = f"obstacle {i} {'from ' + point(centres[0]) + ' to ' if moving else ''}{point(centre)}"
+            ax.plot(*centre, "ko", ms=4 if radius else 7, alpha=fade, label=what + (f", r {radius:g} m" if radius else "") if first else None)
+            if radius:
+                ax.add_patch(plt.Circle(centre, radius, color="0.3", alpha=0.35 * fade, lw=0))
+            ring = dict(label=f"safety radius {safety:g} m") if first and i == 0 else {}
+            ax.add_patch(plt.Circle(centre, radius + safety, color="k", fill=False, ls="--", lw=0.8, alpha=fade, **ring))
+
+
 def figure4(
     demo: np.ndarray,
     paths: dict[str, np.ndarray],
-    obstacle: np.ndarray,
+    obstacles: list[tuple[np.ndarray, float]],
     safety: float,
     dpi: int,
     fields: dict[str, dict] | None = None,
 ) -> bytes:
-    """The demonstration, the avoidance paths, start, goal and the obstacle, as PNG bytes.
+    """The demonstration, the avoidance paths, start, goal and the obstacles, as PNG bytes.
 
     Parameters
     ----------
     demo : ndarray, shape (K, 2)
     paths : dict of name -> ndarray, shape (K_r, 2)
-    obstacle : ndarray, shape (2,)
+    obstacles : list of (centres, radius)
+        Each obstacle's centre at S instants, shape (S, 2) m (S = 1 when it stands still), and its
+        radius, m. A moving one is drawn at every instant, fading from its start.
     fields : dict of field name -> its parameters (train_cdmp.fields), shown in the legend
     """
     fields = fields or {}
@@ -361,8 +389,12 @@ def figure4(
 
     ax.plot(*demo[0], marker="s", color="k", mfc="white", ms=8, ls="none", label=f"start {point(demo[0])}")
     ax.plot(*demo[-1], marker="D", color="k", ms=7, ls="none", label=f"goal {point(demo[-1])}")
-    ax.plot(*obstacle, "ko", ms=7, label=f"obstacle {point(obstacle)}")
-    ax.add_patch(plt.Circle(obstacle, safety, color="k", fill=False, ls="--", lw=0.8, label=f"safety radius {safety:g} m"))
+    if len(obstacles) == 1 and obstacles[0][0].shape[0] == 1 and obstacles[0][1] == 0:  # the paper's point
+        obstacle = obstacles[0][0][0]
+        ax.plot(*obstacle, "ko", ms=7, label=f"obstacle {point(obstacle)}")
+        ax.add_patch(plt.Circle(obstacle, safety, color="k", fill=False, ls="--", lw=0.8, label=f"safety radius {safety:g} m"))
+    else:
+        _draw_scene(ax, obstacles, safety, point)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")

@@ -28,8 +28,9 @@ import numpy as np
 
 from pipeline.store import Artifact, Data
 from pipeline.config import Config
-from pipeline.core.metrics import min_distance, procrustes_distance, rmse
+from pipeline.core.metrics import procrustes_distance, rmse
 from pipeline.stages.base import StageResult
+from pipeline.stages.shared.scene import Scene, scene_of
 from pipeline.verdicts.table1 import claim_ratios, claim_verdicts, together_sentence
 
 def resample(t: np.ndarray, x: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -37,26 +38,28 @@ def resample(t: np.ndarray, x: np.ndarray, grid: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(grid, t, x[:, j]) for j in range(x.shape[1])], axis=1)
 
 
-def path_metrics(t: np.ndarray, x: np.ndarray, grid: np.ndarray, reference: np.ndarray, demo_end: np.ndarray, obstacle: np.ndarray) -> dict[str, float]:
-    """rmse, procrustes, min_obstacle_distance and goal_error of one rollout (t, x)."""
+def path_metrics(t: np.ndarray, x: np.ndarray, grid: np.ndarray, reference: np.ndarray, demo_end: np.ndarray, scene: Scene) -> dict[str, float]:
+    """rmse, procrustes, min_obstacle_distance (to any obstacle's surface) and goal_error of one rollout (t, x)."""
     path = resample(t, x, grid)
     return {
         "rmse": rmse(path, reference),
         "procrustes": procrustes_distance(path, reference),
-        "min_obstacle_distance": min_distance(x, obstacle)[0],
+        "min_obstacle_distance": float(scene.distances(t, x).min()),
         "goal_error": float(np.linalg.norm(x[-1] - demo_end)),
     }
 
 
 def setup(config: Config) -> dict:
     """The demonstration and obstacle of this run, for a report that shows it beside another."""
+    where = ({"obstacle": list(config.obstacle.position)} if config.obstacles is None and not config.obstacle.moving and not config.obstacle.radius
+             else {"obstacles": [o.model_dump(mode="json") for o in config.scene]})
     return {
         "bump": config.demos.bump,
         "duration": config.demos.duration,
         "start": list(config.demos.start),
         "goal": list(config.demos.goal),
-        "obstacle": list(config.obstacle.position),
-        "safety_radius": config.obstacle.safety_radius,
+        **where,
+        "safety_radius": config.safety_radius,
     }
 
 
@@ -67,7 +70,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     x_demo = demos.array("x", (None, t_demo.shape[0], dim))[0]
     grid = np.linspace(t_demo[0], t_demo[-1], config.evaluate.n_samples)
     reference = resample(t_demo, x_demo, grid)
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config)
 
     metrics: dict[str, float] = {}
     n_steps: dict[str, int] = {}
@@ -75,9 +78,9 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         t = cdmp.array(f"rollouts/{name}/t", (None,))
         x = cdmp.array(f"rollouts/{name}/x", (t.shape[0], dim))
         n_steps[name] = t.shape[0]
-        for key, value in path_metrics(t, x, grid, reference, x_demo[-1], obstacle).items():
+        for key, value in path_metrics(t, x, grid, reference, x_demo[-1], scene).items():
             metrics[f"{key}_{name}"] = value
-    rows = claim_verdicts(metrics, config.obstacle.safety_radius, grid.shape[0], n_steps)
+    rows = claim_verdicts(metrics, config.safety_radius, grid.shape[0], n_steps)
     units = {"rmse": "m", "procrustes": "1", "min_obstacle_distance": "m", "goal_error": "m", "ratio": "1"}
     for key, value in claim_ratios(metrics).items():
         if math.isfinite(value):

@@ -21,6 +21,7 @@ from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import document, toy
 from pipeline.stages.base import COMPANION, StageResult
+from pipeline.stages.shared.scene import scene_of
 from pipeline.verdicts import HEADER, from_json
 
 
@@ -46,7 +47,7 @@ def _scan(config: Config, scan: Artifact) -> tuple[toy.ScanCounts, str, bytes]:
     shape = (bumps.shape[0], durations.shape[0])
     grid = lambda name: scan.array(name, shape)  # noqa: E731
     ratio_a, ratio_b, valid = grid("grids/ratio_procrustes"), grid("grids/ratio_rmse"), grid("valid")
-    safety = config.obstacle.safety_radius
+    safety = config.safety_radius
     safe = np.ones(shape, dtype=bool)
     for field in toy.FIELDS:
         safe &= grid(f"grids/min_obstacle_distance_{field}") >= safety
@@ -66,16 +67,20 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     setups = [own, *companions]
 
     counts, scan_text, scan_png = _scan(config, inputs["scan"]) if "scan" in inputs else (None, None, None)
-    safety = config.obstacle.safety_radius
+    safety = config.safety_radius
     t = demos.array("t", (None,))
     demo = demos.array("x", (None, t.shape[0], dim))[0]
     paths = {}
     for name in names:
         steps = cdmp.array(f"rollouts/{name}/t", (None,)).shape[0]
         paths[name] = cdmp.array(f"rollouts/{name}/x", (steps, dim))
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config, dim=2)
+    # a moving obstacle at six instants of the motion; a static one once
+    centres = scene.tracks(np.linspace(t[0], t[-1], 6))[0]
+    still = [bool((centres[:, m] == centres[0, m]).all()) for m in range(scene.size)]
+    obstacles = [(centres[:1, m] if still[m] else centres[:, m], float(scene.radii[m])) for m in range(scene.size)]
     fields = cdmp.config.get("train_cdmp", {}).get("fields", {})
-    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacle[:2], safety, config.report.dpi, fields)
+    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacles, safety, config.report.dpi, fields)
 
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),

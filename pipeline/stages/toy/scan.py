@@ -31,7 +31,7 @@ from pipeline.core import dmp as dmp_core
 from pipeline.stages.base import StageResult
 from pipeline.stages.toy.evaluate import path_metrics, resample
 from pipeline.verdicts.table1 import MAGNITUDE_RATIO, claim_ratios
-from pipeline.stages.toy.train_cdmp import coupling_for
+from pipeline.stages.shared.scene import field_coupling, scene_of
 
 METRICS = ("rmse", "procrustes", "min_obstacle_distance")
 UNITS = {"rmse": "m", "procrustes": "1", "min_obstacle_distance": "m"}
@@ -55,7 +55,7 @@ def _cells(config: Config, bumps: list[float], duration: float) -> list[dict[str
     paths = [demos_core.toy_path(demos.start, demos.goal, b, duration, n_samples) for b in bumps]
     t = paths[0][0]
     x = np.concatenate([p[1] for p in paths], axis=1)  # (K, n * dim)
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config)
     bounds, y = None, x
     if config.robot.lower is not None:
         bounds = dmp_core.TanhBounds(np.tile(config.robot.lower, n), np.tile(config.robot.upper, n))
@@ -67,11 +67,11 @@ def _cells(config: Config, bumps: list[float], duration: float) -> list[dict[str
     references = [resample(t, p[1], grid) for p in paths]
     out: list[dict[str, float]] = [{} for _ in bumps]
     for name, params in config.train_cdmp.fields.items():
-        coupling = _batched(coupling_for(name, params, obstacle), n, dim)
+        coupling = _batched(field_coupling(name, params, scene, spec.dt, n_steps), n, dim)
         roll = dmp_core.rollout(model, dt=spec.dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=spec.damping, box=box)
         for i in range(n):
             xi = roll.q[0][:, i * dim : (i + 1) * dim]
-            found = path_metrics(roll.t, xi, grid, references[i], paths[i][1][-1], obstacle)
+            found = path_metrics(roll.t, xi, grid, references[i], paths[i][1][-1], scene)
             out[i].update({f"{key}_{name}": found[key] for key in METRICS})
     return out
 

@@ -7,7 +7,7 @@ leaves the demonstration's bounding box grown by ``divergence_margin`` is an err
 
 Artifact: ``dmp/*`` (weights, start, goal, centres, widths) and, for each rollout name in
 ``none`` and the configured fields, ``rollouts/<name>/{t, q, qd, xi, xid, x, xd, coupling}`` and
-``rollouts/<name>/min_distance``.
+``rollouts/<name>/min_distance``, the closest approach to any obstacle's surface (m).
 """
 
 from __future__ import annotations
@@ -19,17 +19,9 @@ import numpy as np
 from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import dmp as dmp_core
-from pipeline.core import fields as fields_core
-from pipeline.core.metrics import min_distance
 from pipeline.errors import LamicError
 from pipeline.stages.base import StageResult
-
-
-def coupling_for(name: str, params, obstacle: np.ndarray):
-    """The coupling term p(t, q, qd) of one field for the point robot (x = q)."""
-    if name == "khatib":
-        return lambda t, q, qd: fields_core.khatib(q, obstacle, params.eta, params.rho0)
-    return lambda t, q, qd: fields_core.fajen(q, qd, obstacle, params.gamma, params.beta, cutoff=params.cutoff)
+from pipeline.stages.shared.scene import field_coupling, scene_of
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -37,7 +29,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     demos = inputs["demos"]
     t = demos.array("t", (None,))
     q = demos.array("q", (None, t.shape[0], config.robot.dim))[0]
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config)
 
     bounds = None
     y = q
@@ -66,7 +58,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "dmp/centres": Data(model.centres, "1"),
         "dmp/widths": Data(model.widths, "1"),
     }
-    runs = [("none", None, None)] + [(n, p, coupling_for(n, p, obstacle)) for n, p in spec.fields.items()]
+    runs = [("none", None, None)] + [(n, p, field_coupling(n, p, scene, spec.dt, n_steps)) for n, p in spec.fields.items()]
     for name, params, coupling in runs:
         try:
             out = dmp_core.rollout(
@@ -79,7 +71,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                 f"kp={spec.kp:g}, kv={spec.damping_gain:g}, dt={spec.dt:g}"
             ) from None
         x = out.q[0]
-        dist, _ = min_distance(x, obstacle)
+        dist = scene.distances(out.t, x).min()
         group = f"rollouts/{name}"
         datasets.update(
             {
