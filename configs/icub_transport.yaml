@@ -82,6 +82,9 @@ train_cdmp:
   # The report's field-map table and learn-hyper's landscape under both maps show what it leaves.
   tanh_pinv_damping: 1.0e-2
   pinv_damping: 1.0e-3   # m; the joint map's damping of J^+ (the paper config executes that map)
+  # Where the field acts: [] is the hand alone, the paper's. Left out, the iCub default adds the elbow,
+  # mid-forearm and palm (pipeline.robots.DEFAULT_CONTROL_POINTS; configs/icub_two_obstacles.yaml).
+  control_points: []
   fields:
     fajen:               # the paper's field for the arm
       gamma: 1260.0      # the paper's learned value, used by this reproduction

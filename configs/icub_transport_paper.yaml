@@ -75,6 +75,9 @@ train_cdmp:
   field_map: joint        # the paper's reading: D^+ J^+ p_x
   tanh_pinv_damping: 1.0e-2   # the tanh map's, for its landscape beside this one (see configs/icub_transport.yaml)
   pinv_damping: 1.0e-3   # m; damping of J^+ in the Cartesian-to-joint map of the field
+  # Where the field acts: [] is the hand alone, the paper's. Left out, the iCub default adds the elbow,
+  # mid-forearm and palm (pipeline.robots.DEFAULT_CONTROL_POINTS; configs/icub_two_obstacles.yaml).
+  control_points: []
   fields:
     fajen:               # the paper's field for the arm
       gamma: 1260.0      # the paper's learned value, used by this reproduction

@@ -27,6 +27,7 @@ from pipeline.config.limits import (
 from pipeline.config.sections import (
     Coordinate,
     DmpSection,
+    Extended,
     Duration,
     Experiment,
     Fields,
@@ -171,7 +172,18 @@ class Fuse(Section):
     regularisation: Positive = 1e-8
 
 
-class ArmTrainCdmp(DmpSection):
+class ControlPoint(Section):
+    """A point on a link where the obstacle field acts beside the hand: ``offset`` (m) in the frame
+    ``frame`` of the robot model (a link's or joint's frame; it must move with an active joint)."""
+
+    frame: Name
+    offset: Annotated[list[Coordinate], Field(min_length=3, max_length=3)] = [0.0, 0.0, 0.0]
+
+
+MAX_CONTROL_POINTS = 20  # each costs an FK point, a Jacobian and a pseudo-inverse per step and row
+
+
+class ArmTrainCdmp(DmpSection, Extended):
     """The arm's constrained DMP in tanh space, reproduced without and with one Cartesian field.
 
     ``limit_margin`` (rad): a fused trajectory closer than this to a joint limit is pulled inside,
@@ -179,7 +191,14 @@ class ArmTrainCdmp(DmpSection):
     is (J D)^+ p_x, the pseudo-inverse of the tanh coordinates' Jacobian J_xi = J D, damped by
     ``tanh_pinv_damping`` (m per unit xi); ``joint`` is D^+ J^+ p_x, with J^+ damped by
     ``pinv_damping`` (m). Each map has its own damping, so that both can be computed side by side.
+
+    ``control_points``: where on the arm the field acts beside the hand (issue 23), each through its
+    own point Jacobian and the same map, the mapped terms summed. Left out, the robot model's default
+    (pipeline.robots.DEFAULT_CONTROL_POINTS: on iCub the elbow, mid-forearm and palm); ``[]`` is the
+    hand alone, the paper's (and is left out of the config hash, so such configs hash as before).
     """
+
+    NEW_DEFAULTS: ClassVar[dict] = {"control_points": []}
 
     n_basis: Annotated[int, Field(ge=2, le=500)] = 40
     kp: Positive = 1600.0
@@ -189,6 +208,7 @@ class ArmTrainCdmp(DmpSection):
     field_map: Literal["joint", "tanh"] = "tanh"
     pinv_damping: Positive = 1e-3
     tanh_pinv_damping: Positive = 1e-2
+    control_points: Annotated[list[ControlPoint], Field(max_length=MAX_CONTROL_POINTS)] | None = None
 
     def map_damping(self, field_map: str | None = None) -> float:
         """The damping of the pseudo-inverse of ``field_map`` (this section's own by default)."""
