@@ -2,8 +2,8 @@
 dask.distributed (issue 16).
 
 A sweep file (configs/sweeps/*.yaml) names a base config, fixed overrides, a grid of keys to value
-lists (every combination), optional zipped keys (lists of one length that vary together) and the
-seeds. Every variant is a run of its own, runs/<sweep>/<variant>/ and reports/<sweep>/<variant>/
+lists (every combination), optional zipped keys (lists of one length that vary together), optional
+random scenes (pipeline.experiments.scenes: each a zipped value of ``obstacles``) and the seeds. Every variant is a run of its own, runs/<sweep>/<variant>/ and reports/<sweep>/<variant>/
 (its run.name is "<sweep>/<variant>"), with its resolved config beside it (runs/<..>/config.yaml,
 written by the runner). The variant's name is made of its swept values, e.g.
 ``position0_0p41-position2_0p15-s1``.
@@ -97,8 +97,19 @@ class Sweep:
                 variant = f"{name}-s{seed}"
                 swept = [f"{key}={json.dumps(value)}" for key, value in row.items()]
                 overrides = (*self.sets, *swept, f"run.seed={seed}", f"run.name={self.name}/{variant}", alone)
-                out.append(Variant(self.name, variant, row, seed, overrides))
+                out.append(Variant(self.name, variant, _shown(row), seed, overrides))
         return out
+
+
+def _shown(row: dict) -> dict:
+    """A variant's swept values as its summary shows them: a drawn scene (the zipped ``obstacles``
+    of a ``scenes:`` section) by its index and what it holds, not as a list of mappings."""
+    if not isinstance(row.get("obstacles"), list) or "obstacle" not in row:
+        return row
+    from pipeline.experiments import scenes
+
+    shown = {k: v for k, v in row.items() if k not in ("obstacle", "obstacles")}
+    return {**scenes.columns(row["obstacles"]), **shown}
 
 
 def read(path: Path) -> Sweep:
@@ -112,9 +123,9 @@ def read(path: Path) -> Sweep:
     raw = parse_yaml(read_config(path), str(path))
     if not isinstance(raw, dict):
         raise LamicError(f"{path}: a sweep file is a mapping with base, grid, zip, set, seeds and until")
-    unknown = sorted(set(raw) - {"name", "base", "set", "grid", "zip", "seeds", "until", "metrics"})
+    unknown = sorted(set(raw) - {"name", "base", "set", "grid", "zip", "scenes", "seeds", "until", "metrics"})
     if unknown:
-        raise LamicError(f"{path}: unknown key {unknown[0]!r}; a sweep file has name, base, set, grid, zip, seeds, until and metrics")
+        raise LamicError(f"{path}: unknown key {unknown[0]!r}; a sweep file has name, base, set, grid, zip, scenes, seeds, until and metrics")
     metrics = raw.get("metrics", [])
     if not (isinstance(metrics, list) and all(isinstance(m, str) for m in metrics)):
         raise LamicError(f"{path}: metrics: expected a list of metric names (those of reports/<run>/metrics.json)")
@@ -125,12 +136,20 @@ def read(path: Path) -> Sweep:
         sets = [f"{key}={json.dumps(value)}" for key, value in sets.items()]
     if not (isinstance(sets, list) and all(isinstance(s, str) and "=" in s for s in sets)):
         raise LamicError(f"{path}: set: expected a mapping of key to value, or a list of key=value")
+    zipped = _value_lists(raw.get("zip", {}), f"{path}: zip")
+    if "scenes" in raw:  # random scenes: one zipped variant each, in place of the base's obstacle
+        from pipeline.experiments import scenes
+
+        if "obstacles" in zipped or "obstacles" in raw.get("grid", {}):
+            raise LamicError(f"{path}: scenes: draws the obstacles itself; do not also sweep obstacles")
+        drawn = scenes.draw(raw["scenes"], f"{path}: scenes")
+        zipped |= {"obstacle": [None] * len(drawn), "obstacles": drawn}
     return checked(Sweep(
         name=raw.get("name", path.stem),
         base=(path.parent / raw["base"]).resolve(),
         sets=tuple(sets),
         grid=_value_lists(raw.get("grid", {}), f"{path}: grid"),
-        zipped=_value_lists(raw.get("zip", {}), f"{path}: zip"),
+        zipped=zipped,
         seeds=tuple(_seeds(raw.get("seeds", [0]), f"{path}: seeds")),
         until=raw.get("until"),
         metrics=tuple(metrics),
