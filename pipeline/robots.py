@@ -173,6 +173,8 @@ class UrdfArm(Robot):
             raise LamicError(f"{source}: robot.frame: unknown frame {frame!r}; valid frames: {_choices(bodies)}")
 
         self._model = reduced
+        # what pipeline.clearance needs to reduce the URDF's collision geometry the same way
+        self._urdf, self._full_model, self._lock_ids, self._reference = Path(urdf), model, lock_ids, reference
         self._data = reduced.createData()
         self._frame = reduced.getFrameId(frame)
         # q follows the config's joint order; pinocchio's follows the URDF's.

@@ -26,7 +26,7 @@ PACKAGES = ("pipeline", "cli")
 # The floors, bottom first, and the rooms on each (DESIGN.md, "Layers").
 FLOORS: tuple[tuple[str, ...], ...] = (
     ("pipeline", "pipeline.errors", "pipeline.names", "pipeline.userfile", "pipeline.core"),
-    ("pipeline.store", "pipeline.config", "pipeline.verdicts", "pipeline.paper", "pipeline.robots",
+    ("pipeline.store", "pipeline.config", "pipeline.verdicts", "pipeline.paper", "pipeline.robots", "pipeline.clearance",
      "pipeline.progress", "pipeline.provenance"),
     ("pipeline.report",),
     ("pipeline.stages",),

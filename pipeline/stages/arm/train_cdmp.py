@@ -24,6 +24,7 @@ import numpy as np
 
 from pipeline.store import Artifact, Data
 from pipeline.config import Config, lqt_bound, refuse_size, rollout_bound, steps_bound
+from pipeline.config.sections import ends_clear, scene_checks
 from pipeline.core import dmp as dmp_core
 from pipeline.core import fields
 from pipeline.core.cdmp import avoidance_rollouts
@@ -31,6 +32,21 @@ from pipeline.errors import LamicError
 from pipeline.robots import make_robot
 from pipeline.stages.arm import cdmp_model
 from pipeline.stages.base import StageResult
+
+
+def check_scene_ends(config: Config, start: np.ndarray, goal: np.ndarray, tau: float) -> None:
+    """Refuse a scene whose obstacle covers the hand's start or goal, or whose path ends before the
+    motion does: known only now, from FK of the fused ends and the DMP's duration tau (s)."""
+    obstacles, key = list(config.scene), config.scene_key
+    try:
+        scene_checks(obstacles, key, 3, tau)
+    except ValueError as err:
+        raise LamicError(f"{config.source}: {err}") from None
+    ends = [(start, 0.0, f"the hand's start {np.round(start, 3).tolist()}", "start"),
+            (goal, tau, f"the hand's goal {np.round(goal, 3).tolist()}", "end")]
+    collision = ends_clear(obstacles, key, ends)
+    if collision:
+        raise LamicError(f"{config.source}: {collision}")
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -61,14 +77,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     refuse_size(config.source, rollout_bound, model.tau / spec.dt + 1, joints)
     refuse_size(config.source, lqt_bound, model.tau / spec.dt + 1, config.control.horizon, joints)
     n_steps = max(1, int(round(model.tau / spec.dt)))
+    check_scene_ends(config, robot.fk(inner[0]), robot.fk(inner[-1]), model.tau)
     obstacle = np.asarray(config.obstacle.position, dtype=float)
-    start = robot.fk(inner[0])
-    if np.linalg.norm(start - obstacle) <= config.obstacle.safety_radius:
-        raise LamicError(
-            f"{config.source}: obstacle.position lies {np.linalg.norm(start - obstacle):.3g} m from the hand's start "
-            f"{np.round(start, 3).tolist()}, inside the safety radius {config.obstacle.safety_radius:g} m: "
-            "the motion would start in collision"
-        )
     (name, params), = spec.fields.items()
     if name == "fajen":
         field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta, params.cutoff)
