@@ -55,6 +55,8 @@ def _models(annotation) -> list[type[BaseModel]]:
         return _models(typing.get_args(annotation)[0])
     if origin in (typing.Union, types.UnionType):
         return [m for arg in typing.get_args(annotation) for m in _models(arg)]
+    if origin is list:  # a list of sections (obstacles, control_points): its items' keys are the section's
+        return _models(typing.get_args(annotation)[0])
     inner = [m for arg in typing.get_args(annotation) for m in _models(arg)]
     assert not inner, f"{annotation}: a model inside a container; teach tests/test_docs.py to read it"
     return []
@@ -247,7 +249,7 @@ def test_the_config_table_names_every_key_of_every_model_and_no_other():
     for row in rows:
         for pipeline in row["pipelines"]:
             model = _row_model(row, pipeline)
-            documented.setdefault((pipeline, model.__name__), []).append(row["where"])
+            documented.setdefault((pipeline, row["section"], model.__name__), []).append(row["where"])
             want, got = _flat(_keys(model)), _flat(row["keys"])
             for key in sorted(got - want):
                 if key + ".{}" in want:
@@ -261,11 +263,11 @@ def test_the_config_table_names_every_key_of_every_model_and_no_other():
     for pipeline, config in PIPELINES.items():
         for section, field in config.model_fields.items():
             for model in _models(field.annotation):
-                if (pipeline, model.__name__) not in documented:
+                if (pipeline, section, model.__name__) not in documented:
                     problems.append(f"README.md config table: no row for section `{section}` ({pipeline}"
                                     f"{', kind: ' + _kind(model) if len(_models(field.annotation)) > 1 else ''}), "
                                     f"model {model.__name__}")
-    for (pipeline, model), wheres in documented.items():
+    for (pipeline, _, model), wheres in documented.items():
         if len(wheres) > 1:
             problems.append(f"README.md config table: {model} ({pipeline}) has {len(wheres)} rows: {'; '.join(wheres)}")
     assert not problems, "\n".join(problems)

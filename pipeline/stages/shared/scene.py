@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.core import fields
 from pipeline.core import scene as scene_core
 
 
@@ -50,20 +49,3 @@ def scene_of(config, dim: int | None = None) -> Scene:
     paths = tuple(None if o.path is None else np.asarray(o.path, dtype=float)[:, : 1 + d] for o in obstacles)
     radii = np.array([o.radius for o in obstacles], dtype=float)
     return Scene(positions, velocities, paths, radii, float(config.safety_radius))
-
-
-def step_index(t: float, dt: float) -> int:
-    """The integration step of time t: core.dmp.rollout evaluates its coupling at t = k dt."""
-    return int(round(t / dt))
-
-
-def field_coupling(name: str, params, scene: Scene, dt: float, n_steps: int):
-    """The coupling term p(t, x, xd) of one field of a scene, for core.dmp.rollout on positions x
-    (..., d) m and velocities xd (..., d) m/s; the obstacles move on the rollout's own grid k dt."""
-    centres, rates = scene.tracks(np.arange(n_steps + 1) * dt)
-    falloff = getattr(params, "falloff", 0.0)
-    if name == "khatib":
-        return lambda t, x, xd: fields.khatib_scene(x, centres[step_index(t, dt)], scene.radii, params.eta, params.rho0,
-                                                     falloff=falloff)
-    return lambda t, x, xd: fields.fajen_scene(x, xd, centres[step_index(t, dt)], rates[step_index(t, dt)], scene.radii,
-                                               params.gamma, params.beta, falloff=falloff, cutoff=params.cutoff)

@@ -31,7 +31,8 @@ from pipeline.core import dmp as dmp_core
 from pipeline.stages.base import StageResult
 from pipeline.stages.toy.evaluate import path_metrics, resample
 from pipeline.verdicts.table1 import MAGNITUDE_RATIO, claim_ratios
-from pipeline.stages.shared.scene import field_coupling, scene_of
+from pipeline.stages.shared.scene import scene_of
+from pipeline.stages.toy.train_cdmp import field_coupling
 
 METRICS = ("rmse", "procrustes", "min_obstacle_distance")
 UNITS = {"rmse": "m", "procrustes": "1", "min_obstacle_distance": "m"}

@@ -21,7 +21,25 @@ from pipeline.config import Config
 from pipeline.core import dmp as dmp_core
 from pipeline.errors import LamicError
 from pipeline.stages.base import StageResult
-from pipeline.stages.shared.scene import field_coupling, scene_of
+from pipeline.core import fields
+from pipeline.stages.shared.scene import Scene, scene_of
+
+
+def step_index(t: float, dt: float) -> int:
+    """The integration step of time t: core.dmp.rollout evaluates its coupling at t = k dt."""
+    return int(round(t / dt))
+
+
+def field_coupling(name: str, params, scene: Scene, dt: float, n_steps: int):
+    """The coupling term p(t, x, xd) of one field of a scene, for core.dmp.rollout on positions x
+    (..., d) m and velocities xd (..., d) m/s; the obstacles move on the rollout's own grid k dt."""
+    centres, rates = scene.tracks(np.arange(n_steps + 1) * dt)
+    falloff = getattr(params, "falloff", 0.0)
+    if name == "khatib":
+        return lambda t, x, xd: fields.khatib_scene(x, centres[step_index(t, dt)], scene.radii, params.eta, params.rho0,
+                                                     falloff=falloff)
+    return lambda t, x, xd: fields.fajen_scene(x, xd, centres[step_index(t, dt)], rates[step_index(t, dt)], scene.radii,
+                                               params.gamma, params.beta, falloff=falloff, cutoff=params.cutoff)
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
