@@ -13,6 +13,12 @@ J D xi'' ~= p_x (D = diag(dq/dxi) = diag(q_e (1 - tanh^2 xi))) are here, as ``fi
   as it is. A joint near its limit has a small column in J_xi, so the field moves it little: the
   weighted least-norm form of joint-limit avoidance (Chan and Dubey 1995), and the literal reading
   of "modifications exerted in tanh space" (paper, Algorithm 2 and Figure 3).
+
+The field may also act at several control points on the links (issue 23, core.chain.ControlPoints),
+each through its own point Jacobian J_c: the coupling term is the sum over the points of each
+point's mapped term, (J_c D)^+ p_c or J_c^+ p_c (then D^+ as above), p_c the field at the point's
+position and velocity J_c qd (``PointsCoupling``). A scene of several, sized, moving obstacles
+(core.fields.fajen_scene, core.scene.tracks) runs through ``scene_rollouts``.
 """
 
 from __future__ import annotations
@@ -22,12 +28,17 @@ from collections.abc import Callable
 import numpy as np
 
 from pipeline.core import dmp, fields
-from pipeline.core.chain import Chain
+from pipeline.core import scene as scene_core
+from pipeline.core.chain import Chain, ControlPoints, points_fk_jacobian
 
 # fk_jacobian_batch(q (B, n)) -> (x (B, 3), J (B, 3, n))
 BatchKinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 # field(x (B, 3), xd (B, 3)) -> p_x (B, 3)
 Field = Callable[[np.ndarray, np.ndarray], np.ndarray]
+# kinematics of P control points: q (B, n) -> (x (B, P, 3), J (B, P, 3, n)); point 0 is the hand
+PointsKinematics = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+# a field that may change with time: field(k, x (B, 3), xd (B, 3)) -> p_x (B, 3) at integration step k
+StepField = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 FIELD_MAPS = ("joint", "tanh")  # how p_x reaches tanh space (the module's docstring)
 
 
@@ -179,5 +190,191 @@ def fajen_rollouts(
     def numpy_rollouts(obstacles, gamma, beta):
         field = lambda x, xd: fields.fajen(x, xd, obstacles, gamma, beta, cutoff=cutoff)  # noqa: E731
         return avoidance_rollouts(model, bounds, kinematics, field, batch=obstacles.shape[0], **common)
+
+    return numpy_rollouts
+
+
+def hand_only(kinematics: BatchKinematics) -> PointsKinematics:
+    """A hand's batched kinematics as PointsKinematics of the one point: x (B, 1, 3), J (B, 1, 3, n)."""
+
+    def points(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, jac = kinematics(q)
+        return x[:, None], jac[:, None]
+
+    return points
+
+
+def chain_points(chain: Chain, points: ControlPoints) -> PointsKinematics:
+    """The control points' kinematics in plain numpy (core.chain.points_fk_jacobian), row by row:
+    the reference for the compiled kernel's."""
+    points.check(chain)
+
+    def kinematics(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.empty((q.shape[0], points.count, 3))
+        jac = np.empty((q.shape[0], points.count, 3, chain.n_joints))
+        for b in range(q.shape[0]):
+            x[b], jac[b] = points_fk_jacobian(chain, points, q[b])
+        return x, jac
+
+    return kinematics
+
+
+def step_index(t: float, dt: float) -> int:
+    """The integration step k of core.dmp.rollout's time t.
+
+    rollout's grid is t_k = fl(k dt) (np.arange(n_steps + 1) * dt): two roundings of relative size
+    2^-53 each, so |t_k / dt - k| <= k 2^-52, and rounding recovers k exactly for any k below
+    2^50, whatever dt.
+    """
+    return int(round(t / dt))
+
+
+class PointsCoupling:
+    """A coupling term for core.dmp.rollout from a field acting at P control points.
+
+    At each step: the points' positions x_c and Jacobians J_c from ``kinematics``, their velocities
+    xd_c = J_c qd, the field p_c = field(k, x_c, xd_c) at each, mapped as CartesianCoupling maps
+    the hand's (``tanh``: (J_c D)^+ p_c; ``joint``: J_c^+ p_c, D^+ by rollout), and the mapped
+    terms summed over the points, the first term then the others added. A point whose field is
+    exactly 0 (an idle cut-off) adds nothing and skips its pseudo-inverse. With the hand alone
+    and a field that ignores k it is CartesianCoupling, bit for bit.
+
+    The field may depend on the step (a moving scene): k comes from rollout's t by ``step_index``
+    and ``dt``, not from a count of the calls, so no call order is assumed (core.dmp.rollout
+    passes t, not k). One coupling serves one rollout: it records as it goes.
+
+    It records point 0's positions and velocities, the path a rollout reports. Errors and
+    warnings as for CartesianCoupling.
+
+    Parameters
+    ----------
+    kinematics : callable
+        PointsKinematics.
+    field : callable
+        StepField, batched.
+    damping : float
+        mu of the pseudo-inverse.
+    field_map : {"joint", "tanh"}
+    dt : float
+        rollout's step, s.
+    """
+
+    def __init__(self, kinematics: PointsKinematics, field: StepField, damping: float, field_map: str, dt: float):
+        if field_map not in FIELD_MAPS:
+            raise ValueError(f"field_map must be one of {', '.join(FIELD_MAPS)}, got {field_map!r}")
+        self.kinematics, self.field, self.damping, self.dt = kinematics, field, damping, dt
+        self.in_tanh_space = field_map == "tanh"
+        self.x: list[np.ndarray] = []
+        self.xd: list[np.ndarray] = []
+
+    def __call__(self, t: float, q: np.ndarray, qd: np.ndarray, slope: np.ndarray | None = None) -> np.ndarray:
+        k = step_index(t, self.dt)
+        x, jac = self.kinematics(q)
+        total = None
+        for c in range(x.shape[1]):
+            jac_c = jac[:, c]
+            xd_c = (jac_c @ qd[..., None])[..., 0]
+            if c == 0:
+                self.x.append(x[:, 0])
+                self.xd.append(xd_c)
+            p_x = self.field(k, x[:, c], xd_c)
+            if not p_x.any():  # idle at this point (obstacles behind): skip the pseudo-inverse
+                continue
+            if self.in_tanh_space:
+                term = damped_pinv_apply(jac_c * slope[:, None, :], p_x, self.damping)  # J_xi = J_c D
+            else:
+                term = damped_pinv_apply(jac_c, p_x, self.damping)
+            total = term if total is None else total + term
+        return np.zeros_like(q) if total is None else total
+
+    def path(self, q_last: np.ndarray, qd_last: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Point 0's recorded x, xd with the final sample added: each (B, n_steps + 1, 3)."""
+        x, jac = self.kinematics(q_last)
+        xs = self.x + [x[:, 0]]
+        xds = self.xd + [np.einsum("bij,bj->bi", jac[:, 0], qd_last)]
+        return np.stack(xs, axis=1), np.stack(xds, axis=1)
+
+
+def points_rollouts(
+    model,
+    bounds,
+    kinematics: PointsKinematics,
+    field: StepField,
+    *,
+    batch: int,
+    dt: float,
+    n_steps: int,
+    damping: float,
+    pinv_damping: float,
+    field_map: str = "joint",
+):
+    """``avoidance_rollouts`` with the field acting at control points and free to change with the
+    step: the numpy reference of core.rollout_kernel.Rollouts.scene.
+
+    Parameters as for ``avoidance_rollouts``, with ``kinematics`` PointsKinematics and ``field`` a
+    StepField (see PointsCoupling). Returns rollout and point 0's path x, xd (batch, n_steps + 1, 3).
+    """
+    coupling = PointsCoupling(kinematics, field, pinv_damping, field_map, dt)
+    out = dmp.rollout(model, dt=dt, n_steps=n_steps, coupling=coupling, bounds=bounds, damping=damping, batch=batch)
+    x, xd = coupling.path(out.q[:, -1], out.qd[:, -1])
+    return out, x, xd
+
+
+def scene_field(centres, rates, radii, gamma, beta, *, falloff: float = 0.0, cutoff: bool = False) -> StepField:
+    """core.fields.fajen_scene of a batch of scenes as a StepField.
+
+    centres, rates (B, Tc, M, 3) m and m/s, entry 0 at every step for Tc = 1, entry k at step k
+    otherwise; radii (B, M) m; gamma, beta (B,) s and 1/rad; falloff 1/m.
+    """
+    centres, rates = np.asarray(centres, dtype=float), np.asarray(rates, dtype=float)
+    static = centres.shape[1] == 1
+
+    def field(k: int, x: np.ndarray, xd: np.ndarray) -> np.ndarray:
+        i = 0 if static else k
+        return fields.fajen_scene(x, xd, centres[:, i], rates[:, i], radii, gamma, beta, falloff=falloff, cutoff=cutoff)
+
+    return field
+
+
+def scene_rollouts(
+    model,
+    bounds,
+    kinematics: BatchKinematics,
+    chain: Chain | None,
+    *,
+    points: ControlPoints | None = None,
+    cutoff: bool,
+    falloff: float = 0.0,
+    dt: float,
+    n_steps: int,
+    damping: float,
+    pinv_damping: float,
+    field_map: str = "joint",
+    compiled: bool = True,
+) -> Callable[..., tuple]:
+    """``fajen_rollouts`` for scenes, with the field acting at control points.
+
+    The returned function takes centres and rates (B, Tc, M, 3) m and m/s (Tc = 1 static, or
+    n_steps + 1, entry k at step k), radii (B, M) m, gamma (B,) s and beta (B,) 1/rad, row b
+    seeing its own scene, and returns the rollout and point 0's path x, xd (B, n_steps + 1, 3). It
+    is core.rollout_kernel.Rollouts.scene when ``compiled`` is set and the chain and bounds
+    exist; otherwise the numpy path (``points_rollouts``), the reference: with ``points`` its
+    kinematics are core.chain's (which needs the chain), without them the hand's ``kinematics``.
+    """
+    common = dict(dt=dt, n_steps=n_steps, damping=damping, pinv_damping=pinv_damping, field_map=field_map)
+    if compiled and chain is not None and bounds is not None:
+        from pipeline.core import rollout_kernel
+
+        return rollout_kernel.Rollouts(model, bounds, chain, cutoff=cutoff, points=points, falloff=falloff, **common).scene
+    if points is not None and chain is None:
+        raise ValueError("control points need the robot's chain; without one the field acts at the hand alone")
+    if not (falloff >= 0 and np.isfinite(falloff)):
+        raise ValueError(f"falloff must be finite and >= 0, got {falloff}")
+    at_points = hand_only(kinematics) if points is None else chain_points(chain, points)
+
+    def numpy_rollouts(centres, rates, radii, gamma, beta):
+        scene_core.check_batch(centres, rates, radii, gamma, beta, n_steps + 1)
+        field = scene_field(centres, rates, radii, gamma, beta, falloff=falloff, cutoff=cutoff)
+        return points_rollouts(model, bounds, at_points, field, batch=np.shape(centres)[0], **common)
 
     return numpy_rollouts

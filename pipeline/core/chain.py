@@ -11,7 +11,9 @@ comes before its children):
 * ``axes[i]`` (3,): the unit rotation axis in the joint's own frame;
 * ``columns[i]``: the entry of q (and column of the Jacobian) that drives the joint.
 
-The end effector is the point ``tip_offset`` (m) in the frame of joint ``tip_joint``.
+The end effector is the point ``tip_offset`` (m) in the frame of joint ``tip_joint``. Any other
+point of the arm is given the same way, as ``ControlPoints``: a joint index and an offset in that
+joint's frame each (issue 23: the obstacle field acts at points on the links too).
 
 FK composes placements as pinocchio does, oM_i = oM_parent(i) * M_i * Rot(axes[i], q), and the
 linear Jacobian in world axes (pinocchio's LOCAL_WORLD_ALIGNED) has column
@@ -49,6 +51,79 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
+@dataclass(frozen=True)
+class ControlPoints:
+    """P points fixed on the links of a chain, where an obstacle field acts; point 0 is
+    conventionally the hand (its path is what a rollout reports).
+
+    Attributes
+    ----------
+    joints : ndarray, shape (P,), int64
+        The joint whose frame carries each point.
+    offsets : ndarray, shape (P, 3)
+        Each point in its joint's frame, m.
+    names : tuple of str, length P
+    """
+
+    joints: np.ndarray
+    offsets: np.ndarray
+    names: tuple[str, ...]
+
+    def __post_init__(self):
+        joints = np.asarray(self.joints, dtype=np.int64).reshape(-1)
+        offsets = np.asarray(self.offsets, dtype=float)
+        names = tuple(str(n) for n in self.names)
+        if joints.shape[0] < 1 or offsets.shape != (joints.shape[0], 3) or len(names) != joints.shape[0]:
+            raise ValueError(
+                f"need P >= 1 joints, (P, 3) offsets and P names; got {joints.shape}, {offsets.shape}, {len(names)} names"
+            )
+        if not np.isfinite(offsets).all():
+            raise ValueError("control point offsets must be finite")
+        object.__setattr__(self, "joints", joints)
+        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "names", names)
+
+    @property
+    def count(self) -> int:
+        return int(self.joints.shape[0])
+
+    @classmethod
+    def hand(cls, chain: Chain) -> ControlPoints:
+        """The end effector alone: (chain.tip_joint, chain.tip_offset)."""
+        return cls(np.array([chain.tip_joint]), np.asarray(chain.tip_offset, dtype=float)[None], ("hand",))
+
+    def check(self, chain: Chain) -> None:
+        """Refuse a joint index outside the chain."""
+        if np.any((self.joints < 0) | (self.joints >= chain.n_joints)):
+            raise ValueError(f"control point joints {self.joints.tolist()} outside the chain's 0..{chain.n_joints - 1}")
+
+
+def _placements(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every joint's world rotation (n, 3, 3) and origin (n, 3) m at q (n,) rad."""
+    n = chain.n_joints
+    rot = np.empty((n, 3, 3))
+    origin = np.empty((n, 3))
+    for i in range(n):
+        local = chain.rotations[i] @ rotation_about(chain.axes[i], q[chain.columns[i]])
+        p = chain.parents[i]
+        if p < 0:
+            rot[i], origin[i] = local, chain.translations[i]
+        else:
+            rot[i], origin[i] = rot[p] @ local, origin[p] + rot[p] @ chain.translations[i]
+    return rot, origin
+
+
+def _point(chain: Chain, rot: np.ndarray, origin: np.ndarray, joint: int, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (3,) m and linear Jacobian (3, n) m/rad of the point ``offset`` in joint ``joint``'s frame."""
+    x = origin[joint] + rot[joint] @ offset
+    jacobian = np.zeros((3, chain.n_joints))
+    i = joint
+    while i >= 0:  # only the joint's ancestors (and itself) move the point
+        jacobian[:, chain.columns[i]] = np.cross(rot[i] @ chain.axes[i], x - origin[i])
+        i = chain.parents[i]
+    return x, jacobian
+
+
 def fk_jacobian(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """End-effector position and linear Jacobian in plain numpy, one configuration at a time.
 
@@ -66,21 +141,33 @@ def fk_jacobian(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     jacobian : ndarray, shape (3, n)
         m/rad, world axes.
     """
-    n = chain.n_joints
-    rot = np.empty((n, 3, 3))
-    origin = np.empty((n, 3))
-    for i in range(n):
-        local = chain.rotations[i] @ rotation_about(chain.axes[i], q[chain.columns[i]])
-        p = chain.parents[i]
-        if p < 0:
-            rot[i], origin[i] = local, chain.translations[i]
-        else:
-            rot[i], origin[i] = rot[p] @ local, origin[p] + rot[p] @ chain.translations[i]
-    tip = chain.tip_joint
-    x = origin[tip] + rot[tip] @ chain.tip_offset
-    jacobian = np.zeros((3, n))
-    i = tip
-    while i >= 0:
-        jacobian[:, chain.columns[i]] = np.cross(rot[i] @ chain.axes[i], x - origin[i])
-        i = chain.parents[i]
+    rot, origin = _placements(chain, q)
+    return _point(chain, rot, origin, chain.tip_joint, chain.tip_offset)
+
+
+def points_fk_jacobian(chain: Chain, points: ControlPoints, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and linear Jacobians of several control points, one configuration, in plain numpy.
+
+    The placements are composed once; each point then is what ``fk_jacobian`` computes for the tip,
+    so the point (chain.tip_joint, chain.tip_offset) comes out bit for bit as ``fk_jacobian``.
+
+    Parameters
+    ----------
+    points : ControlPoints
+        P points.
+    q : ndarray, shape (n,)
+        rad.
+
+    Returns
+    -------
+    x : ndarray, shape (P, 3)
+        m, world frame.
+    jacobian : ndarray, shape (P, 3, n)
+        m/rad, world axes.
+    """
+    rot, origin = _placements(chain, q)
+    x = np.empty((points.count, 3))
+    jacobian = np.empty((points.count, 3, chain.n_joints))
+    for c in range(points.count):
+        x[c], jacobian[c] = _point(chain, rot, origin, int(points.joints[c]), points.offsets[c])
     return x, jacobian

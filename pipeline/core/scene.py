@@ -82,3 +82,17 @@ def surface_distances(x: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> 
     """
     x = np.asarray(x, dtype=float)
     return np.linalg.norm(x[..., None, :] - centres, axis=-1) - radii
+
+
+def check_batch(centres, rates, radii, gamma, beta, samples: int) -> None:
+    """Refuse a batch of scenes of the wrong shapes, as the rollouts take them: centres and rates
+    (B, Tc, M, 3) with Tc 1 (static) or ``samples`` (n_steps + 1) and M >= 1, radii (B, M), gamma
+    and beta (B,). The compiled kernel reads them without bounds checks, so both paths call this."""
+    shape = np.shape(centres)
+    ok = len(shape) == 4 and shape[3] == 3 and shape[1] in (1, samples) and shape[2] >= 1
+    if not ok or np.shape(rates) != shape or np.shape(radii) != (shape[0], shape[2]) \
+            or np.shape(gamma) != shape[:1] or np.shape(beta) != shape[:1]:
+        raise ValueError(
+            f"need centres and rates (B, Tc, M, 3) with Tc in (1, {samples}), radii (B, M), gamma and beta (B,); got centres "
+            f"{shape}, rates {np.shape(rates)}, radii {np.shape(radii)}, gamma {np.shape(gamma)}, beta {np.shape(beta)}"
+        )

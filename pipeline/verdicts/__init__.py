@@ -2,8 +2,9 @@
 and the verdict. Every threshold is fixed here, before any run, with the reason for its value;
 no report states a verdict that is not one of these rows.
 
-A verdict is ``holds``, ``fails`` or ``undecided`` (the statistic is not finite, or there are
-fewer samples than the claim needs).
+A verdict is ``holds``, ``fails``, ``undecided`` (the statistic is not finite, or there are
+fewer samples than the claim needs) or ``infeasible``: the claim asks what no parameter of the grid
+searched could give on this scene (issue 23), so the row judges the scene, not the method.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import math
 import operator
 from dataclasses import asdict, dataclass
 
-HOLDS, FAILS, UNDECIDED = "holds", "fails", "undecided"
+HOLDS, FAILS, UNDECIDED, INFEASIBLE = "holds", "fails", "undecided", "infeasible"
 
 # --- Thresholds --------------------------------------------------------------------------------
 # Minimal intervention (paper §3.4): a push along the demonstrations' largest-variance direction
@@ -39,6 +40,11 @@ REGRET = 0.10
 # The learned policy is "safe where it matters" when it keeps the safety radius at >= 80 % of the
 # held-out obstacles that need avoiding: the same 4-in-5 majority as SEED_SHARE.
 HELDOUT_SAFE = 0.8
+# A scene's goal is reached when the executed hand ends within half the safety radius of the
+# demonstrated goal: above the pipeline's own error budget there (fusion <= 7.4 mm, CDMP
+# reproduction ~2 mm, tracking), below the radius at which the obstacle margin calls two positions
+# distinct.
+GOAL_SHARE = 0.5
 # The toy (Table 1): a claim holds at the paper's magnitude when its ratio reaches at least half
 # the paper's effect on a log scale, log(ratio) >= 0.5 log(paper's ratio).
 MAGNITUDE = 0.5
@@ -95,13 +101,16 @@ HEADER = ["claim", "statistic", "value", "threshold", "n", "verdict"]
 
 
 def judge(claim: str, statistic: str, value: float, op: str, threshold: float, n: int, *, min_n: int = 1, unit: str = "",
-          variant: str = "") -> Verdict:
+          variant: str = "", feasible: bool = True) -> Verdict:
     """The verdict of ``value op threshold`` on ``n`` samples; undecided if value is not finite or
-    n < min_n."""
+    n < min_n; infeasible, whatever the value, where ``feasible`` is False (no parameter of the
+    searched grid meets the claim on this scene)."""
     if op not in _OPS:
         raise ValueError(f"unknown comparison {op!r}; use one of {', '.join(_OPS)}")
     value = float(value)
-    if not math.isfinite(value) or n < min_n:
+    if not feasible:
+        verdict = INFEASIBLE
+    elif not math.isfinite(value) or n < min_n:
         verdict = UNDECIDED
     else:
         verdict = HOLDS if _OPS[op](value, threshold) else FAILS

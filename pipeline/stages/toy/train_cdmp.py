@@ -22,12 +22,8 @@ from pipeline.core import dmp as dmp_core
 from pipeline.errors import LamicError
 from pipeline.stages.base import StageResult
 from pipeline.core import fields
+from pipeline.core.cdmp import step_index
 from pipeline.stages.shared.scene import Scene, scene_of
-
-
-def step_index(t: float, dt: float) -> int:
-    """The integration step of time t: core.dmp.rollout evaluates its coupling at t = k dt."""
-    return int(round(t / dt))
 
 
 def field_coupling(name: str, params, scene: Scene, dt: float, n_steps: int):
