@@ -120,6 +120,10 @@ class _Mesh:
         self.hull_distance = coal.ComputeDistance(self.hull, point)
 
 
+class NoGeometry(LamicError):
+    """The URDF gives none of the arm's moving links collision geometry: there is nothing to measure."""
+
+
 class ArmClearance:
     """Distances from the links an arm's joints move to spherical obstacles, over a motion.
 
@@ -172,7 +176,7 @@ class ArmClearance:
         owners = [model.frames[g.parentFrame].name for g in kept]
         self.link_names = tuple(dict.fromkeys(owners))
         if not self.link_names:
-            raise LamicError(f"{arm._urdf}: no link that robot.joints move has collision geometry")
+            raise NoGeometry(f"{arm._urdf}: no link that robot.joints move has collision geometry")
         self._link_of = np.array([self.link_names.index(name) for name in owners])  # geometry -> link
 
         self._model = model

@@ -239,6 +239,27 @@ class UrdfArm(Robot):
             tip_offset=frame.placement.translation.copy(),
         )
 
+    def control_points(self, points, source: str):
+        """core.chain.ControlPoints of the hand (point 0) and ``points`` (config ControlPoint's:
+        frame, offset m), each as a point in its moving joint's frame; None without a chain."""
+        from pipeline.core.chain import ControlPoints
+
+        chain, model = self.chain, self._model
+        if chain is None:
+            return None
+        joints, offsets, names = [chain.tip_joint], [chain.tip_offset], ["hand"]
+        for i, point in enumerate(points):
+            key = f"{source}: train_cdmp.control_points.{i}.frame"
+            if not model.existFrame(point.frame):
+                raise LamicError(f"{key}: unknown frame {point.frame!r}; valid frames: {_choices(f.name for f in model.frames)}")
+            frame = model.frames[model.getFrameId(point.frame)]
+            if frame.parentJoint == 0:
+                raise LamicError(f"{key}: frame {point.frame!r} moves with no active joint; the field there would do nothing")
+            joints.append(int(frame.parentJoint) - 1)
+            offsets.append(frame.placement.rotation @ np.asarray(point.offset, dtype=float) + frame.placement.translation)
+            names.append(point.frame if not any(point.offset) else f"{point.frame}+offset")
+        return ControlPoints(np.array(joints), np.array(offsets), tuple(names))
+
     def _model_frame(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Position and linear Jacobian of the frame in the URDF root's frame."""
         pin = self._pin
@@ -272,6 +293,32 @@ def icub_model_file(name: str, source: str) -> Path:
     if name not in available:
         raise LamicError(f"{source}: robot.model: unknown model {name!r}; valid models: {_choices(available)}")
     return Path(icub_models.get_model_file(name))
+
+
+# The iCub models' default control points (issue 23), from the arm's geometry: the elbow joint's
+# origin, the middle of the forearm (half-way from the forearm frame to its DH frame at the wrist,
+# 0.103 m along it) and the palm (the hand's DH frame, 6 cm beyond the wrist, where the hand frame
+# sits). With the hand frame (at the wrist) they split the 0.29 m from elbow to palm into ~7 cm steps.
+DEFAULT_CONTROL_POINTS = {
+    "iCub": (("r_elbow", (0.0, 0.0, 0.0)), ("r_wrist_prosup", (-0.0515, 0.0, 0.014)), ("r_hand_dh_frame", (0.0, 0.0, 0.0))),
+}
+
+
+def control_points(config, robot: Robot):
+    """The config's control points for ``robot`` (train_cdmp.control_points, or the model's
+    default when left out: DEFAULT_CONTROL_POINTS for an iCub model, none otherwise), with the hand
+    as point 0; None when the robot has no chain (the field then acts at the hand alone)."""
+    from pipeline.config.arm import ControlPoint
+
+    points = config.train_cdmp.control_points
+    if points is None:
+        spec = config.robot
+        shipped = getattr(spec, "urdf", None) is None and (getattr(spec, "model", None) or "").startswith("iCub")
+        default = DEFAULT_CONTROL_POINTS["iCub"] if shipped else ()
+        points = [ControlPoint(frame=f, offset=list(o)) for f, o in default]
+    if not points or not isinstance(robot, UrdfArm):
+        return None
+    return robot.control_points(points, config.source or "config")
 
 
 def make_robot(config) -> Robot:

@@ -15,9 +15,13 @@ from pipeline.core.cdmp import avoidance_rollouts
 from pipeline.core.demos import synthetic_joint_demos
 from pipeline.core.fields import fajen
 from pipeline.core.metrics import procrustes_distance, procrustes_distance_batch
-from pipeline.stages.arm.cdmp_model import fajen_batch
 
 TOL = dict(rtol=1e-12, atol=1e-12)
+
+
+def _fajen(obstacles, gamma, beta):
+    """A batched Fajen field: row b sees obstacle b with gamma[b], beta[b]."""
+    return lambda x, xd: fajen(x, xd, obstacles, gamma, beta)
 
 
 def test_batched_rollouts_equal_single_rollouts(icub):
@@ -32,10 +36,10 @@ def test_batched_rollouts_equal_single_rollouts(icub):
     obstacles = icub.fk(q[len(q) // 2]) + rng.uniform(-0.03, 0.03, (4, 3))
     gamma, beta = rng.uniform(500, 5000, 4), rng.uniform(1, 5, 4)
     common = dict(dt=0.04, n_steps=len(t) - 1, damping=1e-2, pinv_damping=1e-3)
-    out, x, xd = avoidance_rollouts(model, bounds, icub.fk_jacobian_batch, fajen_batch(obstacles, gamma, beta, False), batch=4, **common)
+    out, x, xd = avoidance_rollouts(model, bounds, icub.fk_jacobian_batch, _fajen(obstacles, gamma, beta), batch=4, **common)
     for b in range(4):
         single, xs, xds = avoidance_rollouts(
-            model, bounds, icub.fk_jacobian_batch, fajen_batch(obstacles[b : b + 1], gamma[b : b + 1], beta[b : b + 1], False), batch=1, **common
+            model, bounds, icub.fk_jacobian_batch, _fajen(obstacles[b : b + 1], gamma[b : b + 1], beta[b : b + 1]), batch=1, **common
         )
         np.testing.assert_allclose(out.q[b], single.q[0], **TOL)
         np.testing.assert_allclose(out.coupling[b], single.coupling[0], **TOL)

@@ -128,12 +128,10 @@ def test_an_evaluator_without_a_cost_or_empty_counts_are_refused():
         settings(trials=0)
 
 
-def test_the_median_run_closest_approach_and_share():
+def test_the_median_run_and_share():
     assert learning.median_run([3.0, 1.0, 2.0]) == 2
     assert learning.median_run([4.0, 1.0, 3.0, 2.0]) == 2  # the upper of the two middle ones
     assert learning.median_run([5.0]) == 0
-    path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
-    np.testing.assert_allclose(learning.closest_approach(path, np.array([[1.0, 0.5, 0.0], [3.0, 0.0, 0.0]])), [0.5, 1.0])
     assert learning.share(np.array([True, False, True, True])) == 0.75
     assert np.isnan(learning.share(np.zeros((2, 0), dtype=bool)))
 

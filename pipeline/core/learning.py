@@ -371,12 +371,6 @@ def median_run(costs) -> int:
     return int(np.argsort(costs)[costs.shape[0] // 2])
 
 
-def closest_approach(path: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-    """The smallest distance of a path (K, d) to each of the obstacles (H, d), shape (H,), in
-    their unit: which held-out obstacles a motion without a field comes near."""
-    return np.min(np.linalg.norm(path[None] - obstacles[:, None], axis=2), axis=1)
-
-
 def at_fixed(evaluate: Evaluate, obstacles: np.ndarray, action: np.ndarray) -> Mapping[str, np.ndarray]:
     """The evaluator's scores of one fixed action (2,) at every obstacle (H, d): a fixed-parameter
     policy to compare a learned one with."""

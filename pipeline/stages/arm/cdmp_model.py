@@ -1,15 +1,12 @@
-"""The arm's constrained DMP as stored in cdmp.h5, and the Fajen field for a batch of rollouts.
+"""The arm's constrained DMP as stored in cdmp.h5.
 
 Shared by the stages that roll the arm's CDMP out again: learn-hyper and control.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from pipeline.store import Artifact, Data
 from pipeline.core import dmp as dmp_core
-from pipeline.core import fields
 
 
 def datasets(model: dmp_core.Dmp, bounds: dmp_core.TanhBounds) -> dict[str, Data]:
@@ -47,8 +44,3 @@ def load(art: Artifact) -> tuple[dmp_core.Dmp, dmp_core.TanhBounds]:
         widths=art.array("dmp/widths", (n_basis,)),
     )
     return model, dmp_core.TanhBounds(art.array("dmp/lower", (n,)), art.array("dmp/upper", (n,)))
-
-
-def fajen_batch(obstacles: np.ndarray, gamma: np.ndarray, beta: np.ndarray, cutoff: bool):
-    """A batched Fajen field: row b sees obstacle b (B, 3) with gamma[b], beta[b]."""
-    return lambda x, xd: fields.fajen(x, xd, obstacles, gamma, beta, cutoff=cutoff)

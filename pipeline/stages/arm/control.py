@@ -96,6 +96,7 @@ from pipeline.core import mic, stats
 from pipeline.errors import LamicError
 from pipeline.robots import make_robot
 from pipeline.stages.base import StageResult
+from pipeline.stages.shared.scene import scene_of
 
 READINGS = ("full", "position")
 
@@ -314,6 +315,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     # is the one tracked).
     crkr = inputs["learn-hyper"]
     executed_weights = crkr.attrs["weights"]
+    scene = scene_of(config)
     precision, weight = precisions(spec, cov_t)[spec.precision]
     for w, cdmp_path in weighting_references(crkr, t.shape[0], n).items():
         if w == executed_weights and spec.track == "learned":
@@ -322,12 +324,12 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             path = mic.consistent_reference(cdmp_path[:, :n], dt)
             gain, feedforward = mic.lqt_gains(path, precision, a, b, horizon=spec.horizon, control_weight=weight * np.eye(n))
             x = robot.fk(mic.simulate(path[0], gain, feedforward, a, b)[0][:, :n])
-        closest = float(np.min(np.linalg.norm(x - np.asarray(config.obstacle.position, dtype=float), axis=1)))
+        closest = float(scene.distances(t, x).min())
         datasets[f"weights/{w}/x"] = Data(x, "m")
         metrics[f"crkr_{w}_executed_min_distance"] = [closest, "m"]
         rows.append(verdicts.judge("the hand executing the learned policy keeps the safety radius at the paper's obstacle",
                                    f"closest approach of the {spec.precision} reading tracking the median run",
-                                   closest, ">=", config.obstacle.safety_radius, t.shape[0], unit="m", variant=w))
+                                   closest, ">=", config.safety_radius, t.shape[0], unit="m", variant=w))
     attrs["verdicts"] = json.dumps([row.to_json() for row in rows])
     attrs["metrics"] = json.dumps(metrics)
     warnings = [

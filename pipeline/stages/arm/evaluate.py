@@ -25,6 +25,9 @@ control and learn-hyper judged, and the executed motion's own (the safety radius
 limit violated, the fused trajectory meeting both spaces' constraints). A run whose executed hand
 enters the safety radius is flagged.
 
+* the whole arm (issue 23, pipeline.clearance on the URDF's collision meshes): see ``whole_arm``;
+  the datasets clearance/hand (K, M) and clearance/links (K, L, M), m, the attr ``link_names``.
+
 Written to runs/<run>/metrics.h5 (metrics/<name> datasets, the attrs ``verdicts`` and ``flags`` as
 JSON) and to reports/<run>/metrics.json: {"metrics": {name: number}, "verdicts": [row], "flags":
 [text]}, where `lamic compare` reads "metrics".
@@ -41,9 +44,11 @@ from pipeline import verdicts
 from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.core import approach
-from pipeline.core.metrics import min_distance, procrustes_distance, rmse
+from pipeline.clearance import ArmClearance, NoGeometry
+from pipeline.core.metrics import procrustes_distance, rmse
 from pipeline.robots import make_robot
 from pipeline.stages.base import StageResult
+from pipeline.stages.shared.scene import scene_of
 
 UNITS = {
     "procrustes": "1",
@@ -64,6 +69,10 @@ UNITS = {
     "steer_radial": "m",
     "reach_margin": "m",
     "arm_reach": "m",
+    "min_link_distance": "m",
+    "min_link_distance_without_hand": "m",
+    "nearest_link_index": "1",
+    "links_nearer_than_hand_share": "1",
 }
 
 
@@ -71,6 +80,30 @@ def upstream_json(art: Artifact, key: str, default):
     """A JSON attribute an upstream stage wrote (its ``metrics`` or ``verdicts``)."""
     text = art.attrs.get(key)
     return default if text is None else json.loads(text)
+
+
+# the link the hand frame sits in (iCub's r_hand frame is that link's origin, at the wrist)
+HAND_LINK = "r_hand"
+
+
+def whole_arm(links: np.ndarray, names: tuple[str, ...], hand: np.ndarray) -> dict[str, float]:
+    """The whole arm's clearance metrics from every link's distance to every obstacle's surface,
+    links (K, L, M) m (pipeline.clearance), and the hand point's, hand (K, M) m:
+
+    * ``min_link_distance`` (m): the closest any link's surface comes to any obstacle's (<= 0: touching);
+    * ``min_link_distance_without_hand`` (m): the same over every link but the hand's (absent if it is the only one);
+    * ``nearest_link_index``: which of ``names`` that closest link is;
+    * ``links_nearer_than_hand_share``: the share of instants at which some other link's surface is
+      nearer an obstacle than the hand point is (1: the hand never leads).
+    """
+    per_link = links.min(axis=(0, 2))  # (L,)
+    out = {"min_link_distance": float(per_link.min()), "nearest_link_index": int(np.argmin(per_link))}
+    others = [i for i, name in enumerate(names) if name != HAND_LINK]
+    if others:  # a robot whose only link is the hand has no other to compare
+        nearest_other = links[:, others].min(axis=(1, 2))
+        out["min_link_distance_without_hand"] = float(nearest_other.min())
+        out["links_nearer_than_hand_share"] = float(np.mean(nearest_other < hand.min(axis=1)))
+    return out
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -81,11 +114,19 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     executed = control.array("x", (t.shape[0], 3))
     states = control.array("states", (t.shape[0], 2 * n))
     demonstrated = cdmp.array("reference/x", (t.shape[0], 3))
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
-    safety = config.obstacle.safety_radius
+    scene = scene_of(config)
+    safety = config.safety_radius
     q = states[:, :n]
     margin = np.minimum(q - robot.limits.lower, robot.limits.upper - q)
-    closest = min_distance(executed, obstacle)[0]
+    hand = scene.distances(t, executed)  # (K, M): the hand to each obstacle's surface
+    k_near, m_near = np.unravel_index(np.argmin(hand), hand.shape)
+    closest = float(hand[k_near, m_near])
+    obstacle = scene.tracks(t[k_near : k_near + 1])[0][0, m_near]  # the nearest obstacle, where the hand passed it
+    try:
+        clearance = ArmClearance(robot)
+        links = clearance.distances(q, scene.tracks(t)[0], scene.radii)  # (K, L, M), coal
+    except NoGeometry:  # a URDF without collision meshes: the whole arm's row is undecided
+        clearance, links = None, None
     metrics = {
         "procrustes": procrustes_distance(executed, demonstrated),
         "rmse": rmse(executed, demonstrated),
@@ -102,6 +143,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "final_cost_mean": float(crkr.attrs["final_cost_mean"]),
         "final_cost_std": float(crkr.attrs["final_cost_std"]),
     }
+    if links is not None:
+        metrics.update(whole_arm(links, clearance.link_names, hand))
     # where the executed hand passed the obstacle: which side it was steered to, the reach left
     shoulder = robot.shoulder
     reach = approach.reach(robot.fk_jacobian_batch, robot.limits.lower, robot.limits.upper, shoulder, rng)
@@ -114,6 +157,9 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             if value is not None and np.isfinite(value):  # a share of no samples is no metric
                 metrics[key], units[key] = value, unit
     fusion_error = float(fused.attrs["cartesian_error_max_mm"]) / 1e3
+    # the hand's radius can be kept on this scene only if some (gamma, beta) of learn-hyper's
+    # landscape grid keeps it there; else the row says "infeasible", not "fails"
+    feasible = metrics["landscape_safe_cells"] > 0
     rows = [
         verdicts.judge(
             "the fused trajectory meets both spaces' constraints (§3.1)",
@@ -128,7 +174,17 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         verdicts.judge(
             "the field bypasses the obstacle (§4.2)",
             "closest approach of the executed hand to the obstacle",
-            closest, ">=", safety, t.shape[0], unit="m",
+            closest, ">=", safety, t.shape[0], unit="m", feasible=feasible,
+        ),
+        verdicts.judge(
+            "no arm link touches an obstacle (issue 23)",
+            "closest approach of any link's collision mesh to any obstacle's surface",
+            metrics.get("min_link_distance", float("nan")), ">", 0.0, 0 if links is None else links.size, unit="m",
+        ),
+        verdicts.judge(
+            "the goal is reached (issue 23)",
+            "distance of the executed hand's end from the demonstrated goal",
+            metrics["goal_error"], "<=", verdicts.GOAL_SHARE * safety, 1, unit="m",
         ),
     ]
     table = [row.to_json() for row in rows]
@@ -142,8 +198,13 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         )
     text = json.dumps({"metrics": metrics, "verdicts": table, "flags": flags}, indent=2, sort_keys=True) + "\n"
     return StageResult(
-        datasets={f"metrics/{k}": Data(np.float64(v), units[k]) for k, v in metrics.items()},
-        attrs={"verdicts": json.dumps(table), "flags": json.dumps(flags), "steering_side": passed.side},
+        datasets={
+            **{f"metrics/{k}": Data(np.float64(v), units[k]) for k, v in metrics.items()},
+            "clearance/hand": Data(hand, "m"),
+            **({} if links is None else {"clearance/links": Data(links, "m")}),
+        },
+        attrs={"verdicts": json.dumps(table), "flags": json.dumps(flags), "steering_side": passed.side,
+               "link_names": json.dumps([] if clearance is None else list(clearance.link_names))},
         files={"metrics.json": text.encode()},
         warnings=flags,
         summary=(

@@ -155,8 +155,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         raise LamicError(f"{config.source}: learn-hyper learns the Fajen field's (gamma, beta); set train_cdmp.fields.fajen")
     cdmp = inputs["train-cdmp"]
     evaluate = Evaluator(config, cdmp)
-    safety = config.obstacle.safety_radius
-    centre = np.asarray(config.obstacle.position, dtype=float)
+    safety = config.safety_radius
+    centre = evaluate.anchor_start  # the anchor obstacle's start (rollout_evaluator): the obstacle itself when alone
     settings = learning.Settings(
         runs=learn.runs, initial=learn.initial, trials=learn.trials, heldout=learn.heldout, probe_every=learn.probe_every,
         exploration=learn.exploration, bandwidth=learn.bandwidth, ridge=learn.ridge, centre=centre, region=learn.region,
@@ -194,7 +194,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
 
     # held-out obstacles: which need avoiding, and the greedy policies against fixed parameters
     heldout = done.heldout_state
-    none_distance = learning.closest_approach(cdmp.array("rollouts/none/x", (None, 3)), heldout)
+    none_distance = evaluate.clearance(cdmp.array("rollouts/none/x", (None, 3))[None], heldout)
     needy = none_distance < safety
     fixed = learning.at_fixed(evaluate, heldout, np.log(best.point))
     paper_held = learning.at_fixed(evaluate, heldout, np.log(PAPER))

@@ -27,11 +27,12 @@ from pipeline.config import Config, lqt_bound, refuse_size, rollout_bound, steps
 from pipeline.config.sections import ends_clear, scene_checks
 from pipeline.core import dmp as dmp_core
 from pipeline.core import fields
-from pipeline.core.cdmp import avoidance_rollouts
+from pipeline.core.cdmp import avoidance_rollouts, scene_rollouts
 from pipeline.errors import LamicError
-from pipeline.robots import make_robot
+from pipeline.robots import control_points, make_robot
 from pipeline.stages.arm import cdmp_model
 from pipeline.stages.base import StageResult
+from pipeline.stages.shared.scene import scene_of
 
 
 def check_scene_ends(config: Config, start: np.ndarray, goal: np.ndarray, tau: float) -> None:
@@ -78,33 +79,39 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     refuse_size(config.source, lqt_bound, model.tau / spec.dt + 1, config.control.horizon, joints)
     n_steps = max(1, int(round(model.tau / spec.dt)))
     check_scene_ends(config, robot.fk(inner[0]), robot.fk(inner[-1]), model.tau)
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config)
     (name, params), = spec.fields.items()
-    if name == "fajen":
-        field = cdmp_model.fajen_batch(obstacle, params.gamma, params.beta, params.cutoff)
-    else:
-        field = lambda x, xd: fields.khatib(x, obstacle, params.eta, params.rho0)  # noqa: E731
+    common = dict(dt=spec.dt, n_steps=n_steps, damping=spec.damping, pinv_damping=spec.map_damping(), field_map=spec.field_map)
+    t_grid = np.arange(n_steps + 1) * spec.dt
+
+    def rollout(label: str):
+        """The rollout without a field, or with the configured one over the scene (the numpy
+        reference path, the field at the hand and the control points)."""
+        if label == "none":
+            return avoidance_rollouts(model, bounds, robot.fk_jacobian_batch, None, batch=1, **common)
+        if name == "fajen":
+            centres, rates = scene.tracks(t_grid)
+            if scene.static:
+                centres, rates = centres[:1], rates[:1]
+            rollouts = scene_rollouts(model, bounds, robot.fk_jacobian_batch, robot.chain, points=control_points(config, robot),
+                                      cutoff=params.cutoff, falloff=params.falloff, compiled=False, **common)
+            return rollouts(centres[None], rates[None], scene.radii[None], np.array([params.gamma]), np.array([params.beta]))
+        if not scene.static:
+            raise LamicError(f"{config.source}: train_cdmp.fields.khatib: the arm's Khatib field takes static obstacles; "
+                             "give fields.fajen for a moving scene")
+        centres = scene.positions
+        field = lambda x, xd: fields.khatib_scene(x, centres, scene.radii, params.eta, params.rho0, falloff=params.falloff)  # noqa: E731
+        return avoidance_rollouts(model, bounds, robot.fk_jacobian_batch, field, batch=1, **common)
 
     datasets = cdmp_model.datasets(model, bounds)
     summary = {}
-    for label, coupling_field in (("none", None), (name, field)):
+    for label in ("none", name):
         try:
-            out, x, xd = avoidance_rollouts(
-                model,
-                bounds,
-                robot.fk_jacobian_batch,
-                coupling_field,
-                batch=1,
-                dt=spec.dt,
-                n_steps=n_steps,
-                damping=spec.damping,
-                pinv_damping=spec.map_damping(),
-                field_map=spec.field_map,
-            )
+            out, x, xd = rollout(label)
         except dmp_core.DivergenceError as err:
             shown = ", ".join(f"{k}={v:g}" for k, v in params.model_dump().items())
             raise LamicError(f"train-cdmp: the {label} rollout diverged at {err}; parameters: {shown}, kp={spec.kp:g}, dt={spec.dt:g}") from None
-        distance = np.linalg.norm(x[0] - obstacle, axis=1)
+        distance = scene.distances(out.t, x[0]).min(axis=1)  # to any obstacle's surface, per step
         margin = np.minimum(out.q[0] - bounds.lower, bounds.upper - out.q[0]).min(axis=1)
         group = f"rollouts/{label}"
         datasets.update(
