@@ -167,6 +167,19 @@ reproduce-sweeps: $(STAMP)
 	done
 	@echo "summaries written: $(foreach s,$(SWEEPS),reports/$(s)/summary.html)"
 
+# Scenes (issue 23): the two shipped scene configs with their report over seeds 0-4, then the
+# sweeps over scenes: the moving obstacle under both readings of its field, the arm in 30 random
+# scenes x 3 seeds, the toy in 30 random 2-D scenes. Some 20 minutes on 2 cores.
+SCENE_CONFIGS := icub_two_obstacles icub_moving_obstacle
+SCENE_SWEEPS := moving scenes toy_scenes
+.PHONY: reproduce-scenes
+reproduce-scenes: $(STAMP)
+	@for run in $(SCENE_CONFIGS); do $(LAMIC) run -c configs/$$run.yaml $(Q) || exit $$?; done
+	@for sweep in $(SCENE_SWEEPS); do \
+		$(LAMIC) sweep configs/sweeps/$$sweep.yaml $(Q) $(if $(SCHEDULER),--scheduler $(SCHEDULER),) || exit $$?; \
+	done
+	@echo "reports written: $(foreach r,$(SCENE_CONFIGS),reports/$(r)/report.html) $(foreach s,$(SCENE_SWEEPS),reports/$(s)/summary.html)"
+
 clean:
 	@if [ -x $(LAMIC) ]; then $(LAMIC) clean --all; \
 	else find runs reports -mindepth 1 -maxdepth 1 -type d -name '[A-Za-z0-9]*' ! -path reports/baseline -exec rm -rf {} + 2>/dev/null; true; fi

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Annotated, ClassVar
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, model_serializer, model_validator
 
@@ -222,15 +222,18 @@ class FajenField(Extended):
 
     ``cutoff``: zero the field once the obstacle is behind the motion (phi >= pi/2). It is not in
     eq. (12), so the default is False; see core.fields.fajen. ``falloff``: as for KhatibField; 0 is
-    eq. (12) exactly.
+    eq. (12) exactly. ``motion``: how a moving obstacle enters; ``relative`` takes the steering angle
+    against the velocity relative to it (Hoffmann et al. 2009), ``static`` the field of an obstacle
+    standing at its current position (the comparison issue 23 asks for).
     """
 
-    NEW_DEFAULTS: ClassVar[dict] = {"falloff": 0.0}
+    NEW_DEFAULTS: ClassVar[dict] = {"falloff": 0.0, "motion": "relative"}
 
     gamma: NonNegative
     beta: Positive
     cutoff: bool = False
     falloff: Margin = 0.0
+    motion: Literal["relative", "static"] = "relative"
 
 
 class Fields(Section):

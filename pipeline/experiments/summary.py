@@ -153,12 +153,18 @@ def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None 
     before either is written, and they are published together or not at all."""
     from pipeline.store import Publication
 
+    from pipeline.verdicts import scenes
+
     frame = table(root, variants)
     folder = Path(root) / "reports" / sweep
     page = html(sweep, frame, focus)
+    over_scenes = scenes.rows(frame)
     with Publication() as publication:
         publication.file(folder / "summary.csv", frame.to_csv(index=False).encode())
         publication.file(folder / "summary.html", page.encode())
+        if over_scenes:  # a sweep over scenes: its verdicts for CI and scripts, as metrics.json has a run's
+            text = json.dumps({"verdicts": [v.to_json() for v in over_scenes], "counts": scenes.counts(frame)}, indent=2)
+            publication.file(folder / "verdicts.json", (text + "\n").encode())
         publication.commit()
     return folder / "summary.csv", folder / "summary.html"
 
@@ -184,6 +190,7 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str
         ("h", "Variants", 2),
         _table_block(frame, params, moving),
     ]
+    blocks += _scene_verdicts(frame)
     if missing:
         blocks.append(("p", "The sweep file names metrics no variant has: " + ", ".join(missing) + "."))
     if focus:
@@ -216,6 +223,22 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str
              "seeds, blank where no variant succeeded.", _heat_maps(ok, a, b, shown)),
         ]
     return html_page(f"Sweep {sweep}", blocks)
+
+
+def _scene_verdicts(frame: pd.DataFrame) -> list[tuple]:
+    """A scene sweep's verdicts (pipeline.verdicts.scenes), with the cases they count; [] otherwise."""
+    from pipeline.verdicts import HEADER, scenes
+
+    rows = scenes.rows(frame)
+    if not rows:
+        return []
+    n = scenes.counts(frame)
+    text = (f"{n['ran']} scene x seed cases ran; {n['feasible']} are feasible (some (γ, β) of learn-hyper's grid keeps the "
+            f"hand's safety radius on the scene), {n['infeasible']} infeasible, left out of the shares.")
+    if "wins" in n:
+        text += (f" CrKR against the grid optimum fixed, by the held-out needy safe share: {n['wins']} wins, "
+                 f"{n['ties']} ties, {n['losses']} losses.")
+    return [("h", "Verdicts over the scenes", 2), ("p", text), ("table", HEADER, [r.row() for r in rows])]
 
 
 def _table_block(frame: pd.DataFrame, params: list[str], metrics: list[str]) -> tuple:

@@ -65,6 +65,8 @@ class Evaluator:
         none = cdmp.array("rollouts/none/x", (self.n_steps + 1, 3))
         self.anchor = int(np.argmin(scene.distances(np.arange(self.n_steps + 1) * self.dt, none).min(axis=0)))
         self.anchor_start = centres[0, self.anchor].copy()
+        if spec.fields.fajen.motion == "static":  # the field of each obstacle where it is now, as if it stood
+            rates = np.zeros_like(rates)
         self._relative, self._rates, self._radii = centres - self.anchor_start, rates, scene.radii
         self._map(spec.field_map, spec.map_damping())
 

@@ -93,6 +93,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             centres, rates = scene.tracks(t_grid)
             if scene.static:
                 centres, rates = centres[:1], rates[:1]
+            if params.motion == "static":  # the field of each obstacle where it is now, as if it stood
+                rates = np.zeros_like(rates)
             rollouts = scene_rollouts(model, bounds, robot.fk_jacobian_batch, robot.chain, points=control_points(config, robot),
                                       cutoff=params.cutoff, falloff=params.falloff, compiled=False, **common)
             return rollouts(centres[None], rates[None], scene.radii[None], np.array([params.gamma]), np.array([params.beta]))

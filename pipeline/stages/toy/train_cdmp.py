@@ -31,6 +31,8 @@ def field_coupling(name: str, params, scene: Scene, dt: float, n_steps: int):
     (..., d) m and velocities xd (..., d) m/s; the obstacles move on the rollout's own grid k dt."""
     centres, rates = scene.tracks(np.arange(n_steps + 1) * dt)
     falloff = getattr(params, "falloff", 0.0)
+    if getattr(params, "motion", "relative") == "static":  # the field of each obstacle where it is now, as if it stood
+        rates = np.zeros_like(rates)
     if name == "khatib":
         return lambda t, x, xd: fields.khatib_scene(x, centres[step_index(t, dt)], scene.radii, params.eta, params.rho0,
                                                      falloff=falloff)
