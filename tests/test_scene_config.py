@@ -86,3 +86,35 @@ def test_an_arm_scene_needs_three_coordinates_and_a_covering_path():
     assert "obstacle.path runs from t = 0 s to 4 s; it must cover the motion, 0 to 9.28 s" in message
     config = load_config(ARM, ["obstacle=null", "obstacles=[{position: [0.31, -0.25, 0.73]}, {position: [0.3, -0.1, 0.8], radius: 0.03}]"])
     assert len(config.scene) == 2 and config.scene[1].radius == 0.03
+
+
+NEW_KEYS = {"obstacles", "radius", "velocity", "path", "falloff", "motion", "control_points"}
+
+
+def _keys(node) -> set[str]:
+    if isinstance(node, dict):
+        return set(node) | {k for v in node.values() for k in _keys(v)}
+    if isinstance(node, list):
+        return {k for v in node for k in _keys(v)}
+    return set()
+
+
+@pytest.mark.parametrize("name", ["toy", "toy_straight", "icub_transport", "icub_transport_paper"])
+def test_the_paper_configs_stage_hashes_hold_none_of_the_scene_keys(name):
+    """What keeps their artifacts as they were (issue 23's first acceptance row): every stage's
+    config hash is made of the keys it had before scenes existed."""
+    from pipeline import stages
+
+    config = load_config(ROOT / "configs" / f"{name}.yaml")
+    for stage in stages.TOY if config.kind == "toy" else stages.ARM:
+        assert not _keys(section_dump(config, stage.sections)) & NEW_KEYS, stage.name
+
+
+@pytest.mark.parametrize("name", ["icub_two_obstacles", "icub_moving_obstacle"])
+def test_the_shipped_scene_configs_load_with_the_field_at_the_control_points(name):
+    from pipeline.robots import control_points, make_robot
+
+    config = load_config(ROOT / "configs" / f"{name}.yaml")
+    assert config.train_cdmp.fields.fajen.falloff == 10.0 and config.train_cdmp.control_points is None
+    points = control_points(config, make_robot(config))
+    assert points.names[0] == "hand" and points.count == 4
