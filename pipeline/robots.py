@@ -251,7 +251,8 @@ class UrdfArm(Robot):
         for i, point in enumerate(points):
             key = f"{source}: train_cdmp.control_points.{i}.frame"
             if not model.existFrame(point.frame):
-                raise LamicError(f"{key}: unknown frame {point.frame!r}; valid frames: {_choices(f.name for f in model.frames)}")
+                moving = (f.name for f in model.frames if f.parentJoint > 0 and f.type == self._pin.FrameType.BODY)
+                raise LamicError(f"{key}: unknown frame {point.frame!r}; valid frames (the links the joints move): {_choices(moving)}")
             frame = model.frames[model.getFrameId(point.frame)]
             if frame.parentJoint == 0:
                 raise LamicError(f"{key}: frame {point.frame!r} moves with no active joint; the field there would do nothing")

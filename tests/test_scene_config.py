@@ -118,3 +118,15 @@ def test_the_shipped_scene_configs_load_with_the_field_at_the_control_points(nam
     assert config.train_cdmp.fields.fajen.falloff == 10.0 and config.train_cdmp.control_points is None
     points = control_points(config, make_robot(config))
     assert points.names[0] == "hand" and points.count == 4
+
+
+def test_a_control_point_on_an_unknown_or_unmoving_frame_is_one_line_naming_it():
+    from pipeline.robots import control_points, make_robot
+
+    for frame, fragment in (("r_nowhere", "train_cdmp.control_points.0.frame: unknown frame 'r_nowhere'; valid frames (the links the joints move): r_arm_ft,"),
+                            ("root_link", "train_cdmp.control_points.0.frame: frame 'root_link' moves with no active joint")):
+        config = load_config(ARM, [f"train_cdmp.control_points=[{{frame: {frame}}}]"])
+        with pytest.raises(LamicError) as err:
+            control_points(config, make_robot(config))
+        assert str(err.value).startswith(f"{ARM}: ") and fragment in str(err.value)
+    assert control_points(load_config(ARM), make_robot(load_config(ARM))) is None  # [] : the hand alone
