@@ -171,3 +171,21 @@ def points_fk_jacobian(chain: Chain, points: ControlPoints, q: np.ndarray) -> tu
     for c in range(points.count):
         x[c], jacobian[c] = _point(chain, rot, origin, int(points.joints[c]), points.offsets[c])
     return x, jacobian
+
+
+def joint_origins(chain: Chain, q: np.ndarray) -> np.ndarray:
+    """Every joint's origin in the world at one configuration, in plain numpy (the report draws
+    the arm through them).
+
+    Parameters
+    ----------
+    q : ndarray, shape (n,)
+        rad.
+
+    Returns
+    -------
+    origins : ndarray, shape (n, 3)
+        m, world frame, in the chain's joint order (every parent before its children); the tip
+        is ``origins[chain.tip_joint]`` plus its frame's rotation times ``chain.tip_offset``.
+    """
+    return _placements(chain, np.asarray(q, dtype=float))[1]

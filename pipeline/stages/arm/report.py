@@ -21,10 +21,15 @@ from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel
+from pipeline.report import scene as figures_scene
+from pipeline.core.chain import Chain, fk_jacobian, joint_origins
 from pipeline.core.cdmp import FIELD_MAPS
 from pipeline.core.learning import WEIGHTS
 from pipeline.paper import ARM, field_parameters
+from pipeline.robots import make_robot
+from pipeline.stages.arm.evaluate import HAND_LINK
 from pipeline.stages.base import COMPANION, StageResult
+from pipeline.stages.shared.scene import scene_of
 
 
 CAPTIONS = {
@@ -42,14 +47,26 @@ CAPTIONS = {
     "gains_full.png": "Minimal intervention, full reading (eq. 26 as printed): impedance, closed-loop spectral radius and the push experiment.",
     "gains_position.png": "Minimal intervention, position reading (Calinon et al. 2014): impedance, closed-loop spectral radius and the push experiment.",
     "mic_sensitivity.png": "The minimal-intervention statistics against R, both readings, with their thresholds.",
+    "fig_scene.png": "The scene in 3-D: every obstacle (a sphere of its radius, a dot for radius 0) with its safety shell "
+                     "(radius + r, light), the executed hand path and the path without a field. A moving obstacle is drawn "
+                     "at six instants along its track, coloured by time, the hand marked where it was at each.",
+    "fig_clearance.png": "Each obstacle's distance to the executed hand point and to the arm's links (their collision meshes, "
+                         "evaluate's clearance) over time, against the safety radius r and 0 (touching; below it a surface "
+                         "is inside the obstacle). The nearest link is the one whose mesh comes closest to that obstacle "
+                         "over the motion; without collision geometry the hand is drawn alone.",
+    "fig_filmstrip.png": "The arm at six instants (one of them its closest approach to an obstacle): its links as a "
+                         "polyline through the joint origins from the shoulder to the hand (forward kinematics of the "
+                         "executed joints), the earlier poses faint, the hand path so far and the obstacles where they are "
+                         "at that instant; one view angle, equal axis scales.",
 }
 PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 
 
 # The figures in the order they are taken for drawing: the slowest first, so that the processes
 # drawing them (pipeline.report.parallel) finish at about the same time.
-DRAWING_ORDER = ("gains_full.png", "gains_position.png", "mic_sensitivity.png", "joints.png", "fused_joints.png",
-                 "fig8_learning.png", "fig5_gmm.png", "fig7_cartesian.png", "fig_landscape.png", "fig_field_maps.png")
+DRAWING_ORDER = ("fig_filmstrip.png", "gains_full.png", "gains_position.png", "mic_sensitivity.png", "joints.png",
+                 "fused_joints.png", "fig8_learning.png", "fig5_gmm.png", "fig_scene.png", "fig7_cartesian.png",
+                 "fig_clearance.png", "fig_landscape.png", "fig_field_maps.png")
 
 
 def _drawing(config: Config, inputs: dict[str, Artifact]) -> parallel.Drawing:
@@ -130,12 +147,14 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
         f"{field.capitalize()} field as configured": (cdmp.array(f"rollouts/{field}/q", (k, n)), dict(color="tab:orange", lw=1.4)),
         tracking: (control.array("states", (k, 2 * n))[:, :n], dict(color="tab:red", ls="--", lw=1.2)),
     }
-    obstacle = np.asarray(config.obstacle.position, dtype=float)
+    scene = scene_of(config)
+    # Figure 7's obstacle: the scene's first (learn-hyper's anchor), at the start
+    obstacle = scene.tracks(t_roll[:1])[0][0, 0]
     return {
         "fig5_gmm.png": (arm.figure5, (t, x, q, cart, joint, names, dpi)),
         "fused_joints.png": (arm.fused_joints, (t, q, mean[:, :n], std, lower, upper, names, dpi)),
         "fig7_cartesian.png": (arm.figure7, (t_roll, _cartesian_paths(cdmp, crkr, tracking, control.array("x", (k, 3))), obstacle,
-                                             config.obstacle.safety_radius, float(crkr.attrs["margin"]), dpi)),
+                                             config.safety_radius, float(crkr.attrs["margin"]), dpi)),
         "fig8_learning.png": (learning.figure8, (
             crkr.array("trials/cost", (runs, None))[:, int(crkr.array("trials/initial", (None,)).sum()) :],
             crkr.array("curves/greedy_trial", (None,)),
@@ -149,7 +168,7 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
             (float(crkr.attrs["landscape_gamma"]), float(crkr.attrs["landscape_beta"])),
             np.stack([crkr.array("greedy/gamma", (runs,)), crkr.array("greedy/beta", (runs,))], axis=1),
             PAPER_FIELD,
-            config.obstacle.safety_radius,
+            config.safety_radius,
             float(crkr.attrs["margin"]),
             dpi,
         )),
@@ -157,12 +176,63 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
             *(crkr.array(f"landscape/{key}", (None,)) for key in ("gamma", "beta")),
             {m: tuple(crkr.array(f"landscape/maps/{m}/{key}", (None, None)) for key in ("min_distance", "saturated")) for m in FIELD_MAPS},
             crkr.attrs["field_map"],
-            config.obstacle.safety_radius,
+            config.safety_radius,
             dpi,
         )),
         "joints.png": (arm.joints_figure, (t_roll, joints, lower, upper, names, dpi)),
         **mic.figure_calls(control, names, dpi),
+        **scene_calls(config, scene, cdmp, control, inputs["evaluate"], dpi),
     }
+
+
+def arm_polylines(chain: Chain, q: np.ndarray) -> np.ndarray:
+    """The arm as the filmstrip draws it, (K, P, 3) m for q (K, n) rad: the origins of the tip
+    joint's ancestors and its own, root first, then the hand point if it lies off that origin."""
+    path = [chain.tip_joint]
+    while chain.parents[path[-1]] >= 0:
+        path.append(int(chain.parents[path[-1]]))
+    path.reverse()
+    offset = bool(np.any(chain.tip_offset))
+    out = np.empty((q.shape[0], len(path) + offset, 3))
+    for k, row in enumerate(q):
+        out[k, : len(path)] = joint_origins(chain, row)[path]
+        if offset:
+            out[k, -1] = fk_jacobian(chain, row)[0]
+    return out
+
+
+def scene_calls(config: Config, scene, cdmp: Artifact, control: Artifact, evaluated: Artifact, dpi: int) -> dict[str, tuple]:
+    """The scene's figures (pipeline.report.scene): the scene in 3-D, each obstacle's distance to
+    the hand and the links (evaluate's clearance), and the arm's filmstrip (not for a robot without
+    a revolute chain, whose joint origins core.chain cannot place)."""
+    t = control.array("t", (None,))
+    k, m = t.shape[0], scene.size
+    executed = control.array("x", (k, 3))
+    bare = cdmp.array("rollouts/none/x", (k, 3))
+    centres = scene.tracks(t)[0]
+    hand = evaluated.array("clearance/hand", (k, m))
+    links = evaluated.array("clearance/links", (k, None, m)) if "clearance/links" in evaluated.dataset_names() else None
+    link_names = json.loads(evaluated.attrs.get("link_names", "[]"))
+    calls = {
+        "fig_scene.png": (figures_scene.scene_figure, (t, executed, bare, centres, scene.radii, scene.safety, dpi)),
+        "fig_clearance.png": (figures_scene.clearance_figure, (
+            t, hand, scene.distances(cdmp.array("rollouts/none/t", (k,)), bare), links, link_names,
+            figures_scene.describe(centres, scene.radii), scene.safety, dpi, HAND_LINK)),
+    }
+    chain = make_robot(config).chain
+    if chain is not None:
+        n = chain.n_joints
+        if links is not None:
+            near, link, obstacle = np.unravel_index(np.argmin(links), links.shape)
+            what, distance = link_names[link], links[near, link, obstacle]
+        else:
+            (near, obstacle), what = np.unravel_index(np.argmin(hand), hand.shape), "the hand point"
+            distance = hand[near, obstacle]
+        note = f"closest approach: {what}, {1e3 * distance:.1f} mm from obstacle {obstacle}"
+        calls["fig_filmstrip.png"] = (figures_scene.filmstrip_figure, (
+            t, arm_polylines(chain, control.array("states", (k, 2 * n))[:, :n]), executed, centres, scene.radii,
+            scene.safety, dpi, (int(near), note)))
+    return calls
 
 
 # The per-seed tables: (metric name in metrics.h5 or an attr of metrics.h5, header) per table.
@@ -337,7 +407,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         executed = str(inputs["learn-hyper"].attrs["weights"])
         maps_table = field_map_table(inputs["train-cdmp"], inputs["learn-hyper"])
         mic_table = control_table(inputs["control"])
-        crkr_table = learning_table(inputs["learn-hyper"], config.obstacle.safety_radius)
+        crkr_table = learning_table(inputs["learn-hyper"], config.safety_radius)
         figures = drawing.result()
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
