@@ -60,12 +60,37 @@ def test_every_drawn_scene_is_a_valid_obstacles_list_of_the_toy():
         ({"anchors": [[0.0, 0.0], [1.0, 0.0, 0.0]]}, "anchors: expected a list of 1-1000 points"),
         ({"safety_radius": True}, "safety_radius: expected a number"),
         ({"extra": 1}, "unknown key 'extra'"),
+        ({"ends": {"start": [0.0, 0.0], "goal": [1.0, 0.0]}}, "ends: expected a mapping with exactly duration, goal, margin, start"),
+        ({"ends": {"start": [0.0], "goal": [1.0, 0.0], "duration": 1.0, "margin": 0.0}}, "ends: start: expected a point of 2"),
+        ({"ends": {"start": [0.5, 0.05], "goal": [1.0, 0.0], "duration": 1.0, "margin": 1.0}},
+         "ends: no obstacle of 1000 drawn keeps the start and goal clear"),
     ],
 )
 def test_a_bad_scenes_section_is_one_line_naming_the_key(change, fragment):
     with pytest.raises(LamicError) as err:
         scenes.draw({**SPEC, **change}, "s.yaml: scenes")
     assert str(err.value).startswith("s.yaml: scenes: ") and fragment in str(err.value)
+
+
+ENDS = {"start": [0.0, 0.0], "goal": [1.0, 0.0], "duration": 0.2, "margin": 0.05}
+
+
+def test_with_ends_every_obstacle_leaves_the_start_and_the_goal_clear_and_without_them_the_draw_is_as_before():
+    spec = {**SPEC, "anchors": [[0.0, 0.0], [0.5, 0.05], [1.0, 0.0]], "count": 60}
+    free, kept = scenes.draw(spec, "s"), scenes.draw({**spec, "ends": ENDS}, "s")
+    assert free == scenes.draw(spec, "s") and kept == scenes.draw({**spec, "ends": ENDS}, "s")
+
+    def clearances(drawn):
+        out = []
+        for o in (o for scene in drawn for o in scene):
+            p, v = np.asarray(o["position"]), np.asarray(o.get("velocity", [0.0, 0.0]))
+            reach = o["radius"] + o["safety_radius"]
+            out.append(min(np.linalg.norm(p - ENDS["start"]), np.linalg.norm(p + ENDS["duration"] * v - ENDS["goal"])) - reach)
+        return np.array(out)
+
+    assert clearances(kept).min() > ENDS["margin"]
+    assert clearances(free).min() < ENDS["margin"]  # the anchors reach both ends: unconditioned draws cover them
+    assert len(kept) == 60 and {len(s) for s in kept} == {1, 2, 3}  # a redraw replaces an obstacle, not a scene
 
 
 def test_a_missing_key_is_named():

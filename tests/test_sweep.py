@@ -69,6 +69,13 @@ def test_a_dry_run_lists_the_variants_and_computes_nothing(root):
     assert not (root / "runs" / "t4").exists() or not any((root / "runs" / "t4").iterdir())
 
 
+def test_a_sweep_over_seeds_alone_names_its_variants_by_the_seed(root):
+    result = lamic_process(root, "sweep", "--config", "configs/toy.yaml", "--seeds", "0,3", "--name", "replicates",
+                           "--until", "demos", "--dry-run")
+    assert result.returncode == 0, result.stderr
+    assert "replicates/s0: demos (missing)" in result.stdout and "replicates/s3: demos (missing)" in result.stdout
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -11,6 +11,10 @@
 # (the 5 cm safety radius plus up to 4 cm of radius exceeds the offset). Speeds 0.5-2 cm/s, so that
 # a moving obstacle travels 4-16 cm over the 8 s motion, about one to three safety radii. 30% of
 # the obstacles move. 3 seeds give each scene a spread (demonstrations, GMM and learning redrawn).
+# `ends` redraws an obstacle that would cover the hand's start or goal (train-cdmp refuses such a
+# scene: the case could not start): the start and goal are the mean over seeds 0-9 of FK of the
+# fused trajectory's ends, and the margin, 4 cm, is the largest distance of one seed's goal from
+# that mean (3.6 cm; the starts differ by 1 mm), so that no seed's end falls inside.
 base: ../icub_two_obstacles.yaml
 scenes:
   seed: 2023
@@ -22,6 +26,7 @@ scenes:
   moving: 0.3
   speed: [0.005, 0.02]
   safety_radius: 0.05
+  ends: {start: [0.238, -0.297, 0.622], goal: [0.322, -0.017, 0.807], duration: 8.0, margin: 0.04}
 seeds: [0, 1, 2]
 until: evaluate
 metrics: [min_obstacle_distance, min_link_distance, goal_error, joint_limit_violations, landscape_safe_cells,

@@ -10,6 +10,17 @@
       moving: 0.3              # the probability that an obstacle moves at a constant velocity
       speed: [0.005, 0.02]     # m/s, uniform, in a uniform random direction
       safety_radius: 0.05      # m, the scene's one safety radius
+      ends:                    # optional: keep the motion's ends clear
+        start: [x, y, z]       # m, where the hand starts (t = 0)
+        goal: [x, y, z]        # m, where it ends (t = duration)
+        duration: 8.0          # s
+        margin: 0.04           # m, beyond radius + safety radius: the ends' spread over seeds
+
+With ``ends``, an obstacle whose centre is within radius + safety radius + margin of the start at
+t = 0, or of the goal at t = duration, is drawn again (from the same generator, so the scenes stay
+a function of the seed): train-cdmp refuses a scene whose obstacle covers an end, and a case that
+cannot start says nothing about avoidance. The scenes are then drawn from the distribution
+conditioned on clear ends.
 
 The scenes become the zipped key ``obstacles`` of the sweep (with ``obstacle=null`` set), so each
 scene is a variant, run under each of the sweep's seeds.
@@ -22,7 +33,10 @@ import numpy as np
 from pipeline.errors import LamicError
 
 KEYS = {"seed", "count", "obstacles", "anchors", "offset", "radius", "moving", "speed", "safety_radius"}
+OPTIONAL = {"ends"}
+END_KEYS = {"start", "goal", "duration", "margin"}
 MAX_SCENES = 1000
+MAX_DRAWS = 1000  # per obstacle: a distribution whose ends leave no room is refused, not looped on
 
 
 def draw(spec: dict, where: str) -> list[list[dict]]:
@@ -30,7 +44,7 @@ def draw(spec: dict, where: str) -> list[list[dict]]:
     ``obstacles`` takes them. Refuses a bad section with a LamicError naming ``where`` and the key."""
     if not isinstance(spec, dict):
         raise LamicError(f"{where}: expected a mapping with {', '.join(sorted(KEYS))}")
-    missing, unknown = sorted(KEYS - set(spec)), sorted(set(spec) - KEYS)
+    missing, unknown = sorted(KEYS - set(spec)), sorted(set(spec) - KEYS - OPTIONAL)
     if missing or unknown:
         raise LamicError(f"{where}: {'missing key ' + repr(missing[0]) if missing else 'unknown key ' + repr(unknown[0])};"
                          f" a scenes section has {', '.join(sorted(KEYS))}")
@@ -42,6 +56,7 @@ def draw(spec: dict, where: str) -> list[list[dict]]:
     moving = _number(spec, "moving", where, 0.0, 1.0)
     safety = _number(spec, "safety_radius", where, 1e-9, 10.0)
     anchors = np.asarray(_anchors(spec.get("anchors"), where), dtype=float)
+    ends = _ends(spec.get("ends"), where, anchors.shape[1]) if "ends" in spec else None
     rng = np.random.default_rng(seed)
     # the polyline by arc length, so that a uniform draw is uniform along the path
     lengths = np.linalg.norm(np.diff(anchors, axis=0), axis=1)
@@ -50,17 +65,40 @@ def draw(spec: dict, where: str) -> list[list[dict]]:
     for _ in range(count):
         scene = []
         for _ in range(int(rng.integers(fewest, most + 1))):
-            s = rng.uniform(0.0, arc[-1]) if arc[-1] > 0 else 0.0
-            along = np.array([np.interp(s, arc, anchors[:, j]) for j in range(anchors.shape[1])])
-            centre = along + rng.uniform(-offset, offset, anchors.shape[1])
-            obstacle = {"position": _rounded(centre), "radius": round(float(rng.uniform(*radius)), 4), "safety_radius": safety}
-            if rng.uniform() < moving:
-                direction = rng.normal(size=anchors.shape[1])
-                velocity = direction / np.linalg.norm(direction) * rng.uniform(*speed)
-                obstacle["velocity"] = _rounded(velocity)
+            for _ in range(MAX_DRAWS):
+                obstacle = _obstacle(rng, anchors, arc, offset, radius, moving, speed, safety)
+                if ends is None or _clear(obstacle, ends, safety):
+                    break
+            else:
+                raise LamicError(f"{where}: ends: no obstacle of {MAX_DRAWS} drawn keeps the start and goal clear;"
+                                 " move the anchors away from them or lower ends.margin")
             scene.append(obstacle)
         scenes.append(scene)
     return scenes
+
+
+def _obstacle(rng, anchors, arc, offset, radius, moving, speed, safety) -> dict:
+    """One obstacle: a uniform point along the anchors' polyline plus a uniform offset per axis, a
+    uniform radius, and with probability ``moving`` a constant velocity of uniform speed and direction."""
+    s = rng.uniform(0.0, arc[-1]) if arc[-1] > 0 else 0.0
+    along = np.array([np.interp(s, arc, anchors[:, j]) for j in range(anchors.shape[1])])
+    centre = along + rng.uniform(-offset, offset, anchors.shape[1])
+    obstacle = {"position": _rounded(centre), "radius": round(float(rng.uniform(*radius)), 4), "safety_radius": safety}
+    if rng.uniform() < moving:
+        direction = rng.normal(size=anchors.shape[1])
+        velocity = direction / np.linalg.norm(direction) * rng.uniform(*speed)
+        obstacle["velocity"] = _rounded(velocity)
+    return obstacle
+
+
+def _clear(obstacle: dict, ends: dict, safety: float) -> bool:
+    """Whether ``obstacle`` leaves the start (at t = 0) and the goal (at t = duration) more than
+    its radius + ``safety`` + margin away."""
+    position = np.asarray(obstacle["position"])
+    velocity = np.asarray(obstacle.get("velocity", np.zeros_like(position)))
+    reach = obstacle["radius"] + safety + ends["margin"]
+    return bool(np.linalg.norm(position - ends["start"]) > reach
+                and np.linalg.norm(position + ends["duration"] * velocity - ends["goal"]) > reach)
 
 
 def columns(scene: list[dict]) -> dict:
@@ -104,6 +142,21 @@ def _pair(spec: dict, key: str, where: str, lo: float, hi: float, integer: bool 
         what = "integers" if integer else "numbers"
         raise LamicError(f"{where}: {key}: expected [low, high], {what} with {lo:g} <= low <= high <= {hi:g}, got {value!r}"[:200])
     return tuple(value)
+
+
+def _ends(value, where: str, dim: int) -> dict:
+    """The ``ends`` mapping: start and goal (dim coordinates, m), duration (s) and margin (m)."""
+    key = f"{where}: ends"
+    if not isinstance(value, dict) or set(value) != END_KEYS:
+        raise LamicError(f"{key}: expected a mapping with exactly {', '.join(sorted(END_KEYS))}")
+    out = {"duration": _number(value, "duration", key, 1e-9, 1e6), "margin": _number(value, "margin", key, 0.0, 10.0)}
+    for name in ("start", "goal"):
+        point = value[name]
+        if not (isinstance(point, list) and len(point) == dim
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) and abs(c) <= 1e6 for c in point)):
+            raise LamicError(f"{key}: {name}: expected a point of {dim} coordinates (m), as the anchors have")
+        out[name] = np.asarray(point, dtype=float)
+    return out
 
 
 def _anchors(value, where: str) -> list:

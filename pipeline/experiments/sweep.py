@@ -94,7 +94,7 @@ class Sweep:
         out = []
         for row, name in zip(rows, names):
             for seed in self.seeds:
-                variant = f"{name}-s{seed}"
+                variant = f"{name}-s{seed}" if name else f"s{seed}"  # a sweep over seeds alone: s0, s1, ...
                 swept = [f"{key}={json.dumps(value)}" for key, value in row.items()]
                 overrides = (*self.sets, *swept, f"run.seed={seed}", f"run.name={self.name}/{variant}", alone)
                 out.append(Variant(self.name, variant, _shown(row), seed, overrides))
