@@ -20,7 +20,7 @@ Q := $(if $(filter-out 0 no,$(QUIET)),--quiet,)
 
 # config name -> its stages, in order, as stage:artifact
 TOY_STAGES := demos:demos train-cdmp:cdmp evaluate:metrics scan:scan report:report
-ARM_STAGES := demos:demos fit:gmm fuse:fused train-cdmp:cdmp learn-hyper:crkr control:control evaluate:metrics report:report
+ARM_STAGES := demos:demos fit:gmm fuse:fused train-cdmp:cdmp learn-hyper:crkr control:control simulate:sim evaluate:metrics report:report
 RUNS := toy toy_straight icub_transport
 STAGES_toy := $(TOY_STAGES)
 STAGES_toy_straight := $(TOY_STAGES)

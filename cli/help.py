@@ -76,6 +76,7 @@ SUMMARIES = {
     "train-cdmp": "the (constrained) DMP and its rollouts",
     "learn-hyper": "CrKR learns the field's (γ, β)",
     "control": "minimal intervention control, push test",
+    "simulate": "the control under rigid-body dynamics, pushes as forces",
     "evaluate": "the metrics, verdicts, metrics.json",
     "scan": "both claims over bump x duration",
     "report": "report.md, report.html, the figures",

@@ -239,6 +239,21 @@ class UrdfArm(Robot):
             tip_offset=frame.placement.translation.copy(),
         )
 
+    def dynamics(self):
+        """The reduced model's rigid bodies for core.dynamics: the link each joint moves (its fixed
+        children lumped in by the reduction), as core.dynamics.Inertias in the chain's joint order
+        (pinocchio's), and the active joints' effort limits (n_joints,) N m in q order, np.inf
+        where the URDF gives none (inf or 0)."""
+        from pipeline.core.dynamics import Inertias
+
+        model = self._model
+        bodies = [model.inertias[i] for i in range(1, model.njoints)]
+        inertias = Inertias(np.array([b.mass for b in bodies]), np.array([b.lever for b in bodies]).reshape(-1, 3),
+                            np.array([b.inertia for b in bodies]).reshape(-1, 3, 3))  # fmt: skip
+        effort = model.effortLimit[self._columns].astype(float)
+        effort[~(np.isfinite(effort) & (effort > 0))] = np.inf
+        return inertias, effort
+
     def control_points(self, points, source: str):
         """core.chain.ControlPoints of the hand (point 0) and ``points`` (config ControlPoint's:
         frame, offset m), each as a point in its moving joint's frame; None without a chain."""

@@ -40,7 +40,7 @@ def read(run_root, name):
 def test_the_icub_pipeline_runs_and_every_stage_is_fresh_after(icub_run, monkeypatch):
     monkeypatch.chdir(icub_run)
     status = lamic("status", "--config", ICUB, *SMALL).stdout.split("\n")
-    stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate", "report")
+    stages = ("demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "simulate", "evaluate", "report")
     assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in stages]
     reports = icub_run / "reports" / "icub_transport"
     figures = ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "fig_landscape.png",

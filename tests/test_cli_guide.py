@@ -24,7 +24,7 @@ def _commands_listed(text: str) -> list[str]:
 
 def test_the_commands_are_listed_in_pipeline_order_then_the_others():
     listed = _commands_listed(lamic("--help").stdout)
-    assert listed == ["demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "evaluate", "scan", "report",
+    assert listed == ["demos", "fit", "fuse", "train-cdmp", "learn-hyper", "control", "simulate", "evaluate", "scan", "report",
                       "run", "status", "sweep", "runs", "show", "compare", "baseline", "export", "clean", "gc"]
     assert listed == list(COMMAND_ORDER)
     # each pipeline's stages keep their own order in that list
@@ -58,10 +58,10 @@ def test_every_command_s_help_has_plain_metavars(command):
 
 def test_stage_help_labels_the_toy_example_and_the_arm():
     text = lamic("train-cdmp", "--help").stdout
-    assert "(toy example stage 2 of 5; arm stage 4 of 8)" in text
+    assert "(toy example stage 2 of 5; arm stage 4 of 9)" in text
     toy, arm = text.split("Toy example: ", 1)[1].split("\n\n  Arm: ", 1)
     assert "Reads demos.h5" in toy and "Reads fused.h5" in arm
-    assert "(arm stage 2 of 8)" in lamic("fit", "--help").stdout
+    assert "(arm stage 2 of 9)" in lamic("fit", "--help").stdout
     assert "(toy example stage 4 of 5)" in lamic("scan", "--help").stdout
     listed = lamic("--help").stdout
     assert "train-cdmp   Toy and arm:" in listed and "fit          Arm only:" in listed and "scan         Toy only:" in listed
@@ -70,7 +70,7 @@ def test_stage_help_labels_the_toy_example_and_the_arm():
 def test_until_lists_the_stages_and_refuses_another_name_naming_them(workdir):
     text = " ".join(lamic("run", "--help").stdout.split())
     assert "--until STAGE Stop after STAGE. Toy example: demos, train-cdmp, evaluate, scan, report." in text
-    assert "Arm: demos, fit, fuse, train-cdmp, learn-hyper, control, evaluate, report." in text
+    assert "Arm: demos, fit, fuse, train-cdmp, learn-hyper, control, simulate, evaluate, report." in text
     bad = lamic("run", "--config", "configs/toy.yaml", "--until", "nope")
     assert bad.exit_code == 2 and "'nope' is not one of 'demos', 'fit', 'fuse'" in bad.stderr
     assert not (workdir / "runs").exists()

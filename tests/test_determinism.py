@@ -51,7 +51,7 @@ def test_a_seed_change_reaches_only_the_stochastic_stages_and_those_downstream(t
     reasons = {line.split()[0]: line.split(None, 2)[1:] for line in status}
     for stage in ("demos", "fit", "learn-hyper"):  # the stochastic ones
         assert reasons[stage][0] == "stale" and "run.seed changed (0 -> 1)" in reasons[stage][1]
-    for stage in ("fuse", "train-cdmp", "control", "evaluate", "report"):
+    for stage in ("fuse", "train-cdmp", "control", "simulate", "evaluate", "report"):
         assert reasons[stage][0] == "stale" and reasons[stage][1].startswith("upstream ")
     other = run_in(tmp_path / "a", "--set", "run.seed=1")
     assert all(other[s] != base[s] for s in STAGES)  # new demonstrations change everything after them

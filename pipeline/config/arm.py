@@ -322,6 +322,39 @@ class Control(Section):
     ]
 
 
+class Simulate(Section):
+    """Execution under rigid-body dynamics (issue 24): the reduced arm of robot.* with the URDF's
+    inertias, gravity and torque limits, integrated by ``integrator`` at ``dt`` (s): ``euler``,
+    semi-implicit (symplectic) Euler, or ``rk4``; under the control stage's executed reading. The controller's gains and feedforward update at the LQT's
+    step and are held between updates; the torque law runs at every simulation step.
+
+    ``controller`` names the law evaluate scores: ``computed_torque`` (the paper's reading:
+    tau = M(q) u + h(q, qd), which makes the arm the double integrator (27) the LQT assumed) or
+    ``impedance`` (tau = g(q) + M_bar u, without the model's configuration dependence, as a
+    torque-controlled robot runs it). Both run, and a constant-gain PD beside them.
+
+    The pushes: a force of ``push_force`` N on the hand for ``push_duration`` s at each of the
+    control stage's push instants, along the largest- and the smallest-variance direction of the
+    hand's Cartesian covariance there; each is followed for ``push_window`` s from its start, and
+    has recovered once the hand stays within ``recovery`` m of its unpushed path.
+    """
+
+    dt: Annotated[float, Field(ge=1e-5, le=0.04)] = 1e-3
+    integrator: Literal["euler", "rk4"] = "rk4"
+    controller: Literal["computed_torque", "impedance"] = "computed_torque"
+    push_force: Positive = 5.0
+    push_duration: Length = 0.2
+    push_window: Length = 1.0
+    recovery: Length = 1e-3
+
+    @model_validator(mode="after")
+    def _window(self):
+        if not self.push_duration < self.push_window:
+            raise ValueError(f"simulate.push_duration ({self.push_duration:g} s) must be shorter than simulate.push_window "
+                             f"({self.push_window:g} s): a push is followed after it ends")
+        return self
+
+
 class ArmEvaluate(Section):
     """The arm's metrics compare the executed path with the demonstrated (fused) one, time-indexed."""
 
@@ -355,6 +388,7 @@ class ArmConfig(Experiment):
     train_cdmp: ArmTrainCdmp
     learn_hyper: LearnHyper = LearnHyper()
     control: Control = Control()
+    simulate: Simulate = Simulate()
     evaluate: ArmEvaluate = ArmEvaluate()
     report: ArmReport = ArmReport()
 
@@ -374,6 +408,15 @@ class ArmConfig(Experiment):
                 raise ValueError(
                     f"demos.start, via and end are one posture (within {MIN_PATH:g} rad): the demonstrations would not move"
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _simulation_step(self):
+        # the controller updates every train_cdmp.dt and holds its command for whole simulation steps
+        ratio = self.train_cdmp.dt / self.simulate.dt
+        if abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(f"simulate.dt ({self.simulate.dt:g} s) must divide train_cdmp.dt ({self.train_cdmp.dt:g} s), "
+                             "the controller's step, into whole steps")
         return self
 
     @model_validator(mode="after")

@@ -74,6 +74,10 @@ UNITS = {
     "nearest_link_index": "1",
     "links_nearer_than_hand_share": "1",
 }
+# the simulated motion's (issue 24), scored as the kinematic one
+UNITS |= {f"sim_{key}": UNITS[key] for key in ("min_obstacle_distance", "goal_error", "joint_limit_violations", "min_joint_limit_margin",
+                                              "min_link_distance", "min_link_distance_without_hand", "nearest_link_index",
+                                              "links_nearer_than_hand_share")}
 
 
 def upstream_json(art: Artifact, key: str, default):
@@ -104,6 +108,35 @@ def whole_arm(links: np.ndarray, names: tuple[str, ...], hand: np.ndarray) -> di
         out["min_link_distance_without_hand"] = float(nearest_other.min())
         out["links_nearer_than_hand_share"] = float(np.mean(nearest_other < hand.min(axis=1)))
     return out
+
+
+def dynamic_scores(sim: Artifact, robot, scene, clearance, t: np.ndarray, goal: np.ndarray, safety: float,
+                   feasible: bool) -> tuple[dict[str, float], list[verdicts.Verdict]]:
+    """The simulated motion (simulate's executed controller, sim.h5 on the control stage's grid t)
+    scored as the kinematic one is: the hand's and every link's clearance, the goal and the joint
+    limits, as ``sim_`` metrics and "under dynamics" rows."""
+    n = robot.n_joints
+    x, q = sim.array("x", (t.shape[0], 3)), sim.array("q", (t.shape[0], n))
+    hand = scene.distances(t, x)
+    margin = np.minimum(q - robot.limits.lower, robot.limits.upper - q)
+    metrics = {"sim_min_obstacle_distance": float(hand.min()), "sim_goal_error": float(np.linalg.norm(x[-1] - goal)),
+               "sim_joint_limit_violations": int(np.sum(margin < 0)), "sim_min_joint_limit_margin": float(margin.min())}
+    links = None
+    if clearance is not None:
+        links = clearance.distances(q, scene.tracks(t)[0], scene.radii)
+        metrics.update({f"sim_{key}": value for key, value in whole_arm(links, clearance.link_names, hand).items()})
+    controller = str(sim.attrs["controller"])
+    rows = [
+        verdicts.judge(f"under dynamics ({controller}): no joint leaves its limits", "samples x joints of the simulated q outside the URDF limits",
+                       metrics["sim_joint_limit_violations"], "==", 0, q.size),
+        verdicts.judge(f"under dynamics ({controller}): the hand keeps the safety radius", "closest approach of the simulated hand to any obstacle's surface",
+                       metrics["sim_min_obstacle_distance"], ">=", safety, t.shape[0], unit="m", feasible=feasible),
+        verdicts.judge(f"under dynamics ({controller}): no arm link touches an obstacle", "closest approach of any link's collision mesh to any obstacle's surface",
+                       metrics.get("sim_min_link_distance", float("nan")), ">", 0.0, 0 if links is None else links.size, unit="m"),
+        verdicts.judge(f"under dynamics ({controller}): the goal is reached", "distance of the simulated hand's end from the demonstrated goal",
+                       metrics["sim_goal_error"], "<=", verdicts.GOAL_SHARE * safety, 1, unit="m"),
+    ]
+    return metrics, rows
 
 
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
@@ -152,7 +185,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     metrics.update({"steer_vertical": passed.vertical, "steer_radial": passed.radial, "reach_margin": passed.reach_margin,
                     "arm_reach": reach})
     units = dict(UNITS)
-    for art in (control, crkr):
+    for art in (control, crkr, *([inputs["simulate"]] if "simulate" in inputs else [])):
         for key, (value, unit) in upstream_json(art, "metrics", {}).items():
             if value is not None and np.isfinite(value):  # a share of no samples is no metric
                 metrics[key], units[key] = value, unit
@@ -190,6 +223,10 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     table = [row.to_json() for row in rows]
     for art in (crkr, control):
         table += upstream_json(art, "verdicts", [])
+    if "simulate" in inputs:  # the same motion under rigid-body dynamics (issue 24), scored alike
+        simulated, sim_rows = dynamic_scores(inputs["simulate"], robot, scene, clearance, t, demonstrated[-1], safety, feasible)
+        metrics.update(simulated)
+        table += upstream_json(inputs["simulate"], "verdicts", []) + [row.to_json() for row in sim_rows]
     flags = []
     if closest < safety:
         flags.append(
