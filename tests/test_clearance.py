@@ -16,6 +16,7 @@ import pinocchio as pin
 import pytest
 
 from pipeline.clearance import ArmClearance
+from pipeline.core.chain import joint_origins
 from pipeline.config import load_config
 from pipeline.errors import LamicError
 from pipeline.robots import PointRobot, UrdfArm, make_robot
@@ -291,3 +292,18 @@ def test_a_missing_mesh_or_a_point_robot_is_refused(tmp_path):
         ArmClearance(UrdfArm(urdf, ["j1"], "hand", [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], {}, "test"))
     with pytest.raises(LamicError, match="needs a URDF arm"):
         ArmClearance(PointRobot(3))
+
+
+def test_an_obstacle_meeting_the_arm_at_its_goal_posture_at_the_end_makes_the_link_row_infeasible(icub_config, clearance):
+    from pipeline.stages.arm.evaluate import goal_posture_clearance
+    from pipeline.stages.shared.scene import scene_of
+
+    robot = make_robot(icub_config)
+    goal = np.asarray(icub_config.demos.end, dtype=float)
+    elbow = joint_origins(robot.chain, goal)[3]  # r_elbow's origin, inside the arm's meshes
+    # it arrives there at the end (t = 8 s), 8 cm away at the start
+    scene = scene_of(load_config(REPO / "configs" / "icub_transport.yaml",
+                                 [f"obstacle.position={(elbow + [0.0, 0.08, 0.0]).tolist()}", "obstacle.velocity=[0.0, -0.01, 0.0]"]))
+    assert goal_posture_clearance(clearance, goal, scene, 8.0) < 0.0
+    assert goal_posture_clearance(clearance, goal, scene, 0.0) > 0.0
+    assert np.isnan(goal_posture_clearance(None, goal, scene, 8.0))  # no collision geometry: no verdict

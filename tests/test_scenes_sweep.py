@@ -133,7 +133,14 @@ def test_the_sweeps_verdicts_count_the_feasible_cases_only():
     learned = rows["the learned policy beats the best fixed (γ, β) on held-out scenes"]
     assert learned.n == 8 and learned.value == pytest.approx((5 * 0.1 - 3 * 0.3) / 8) and learned.verdict == FAILS
     assert scene_verdicts.counts(_frame(hand, links, [0.9] * 5 + [0.5] * 5, [0.8] * 10)) == {
-        "ran": 10, "feasible": 8, "infeasible": 2, "wins": 5, "ties": 0, "losses": 3}
+        "ran": 10, "feasible": 8, "infeasible": 2, "links_infeasible": 0, "wins": 5, "ties": 0, "losses": 3}
+    # a link row infeasible (the arm's goal posture met at the end) leaves its case out of that share only
+    links[6] = math.nan
+    rows = {r.claim: r for r in scene_verdicts.rows(_frame(hand, links, [0.9] * 10, [0.8] * 10))}
+    links_row = rows["no arm link touches an obstacle (issue 23)"]
+    assert (links_row.value, links_row.n, links_row.verdict) == (1.0, 7, HOLDS)
+    assert rows["the field bypasses the obstacle (§4.2)"].n == 8
+    assert scene_verdicts.counts(_frame(hand, links, [0.9] * 10, [0.8] * 10))["links_infeasible"] == 1
 
 
 def test_no_feasible_case_leaves_the_shares_undecided_and_a_table_without_scenes_has_none():

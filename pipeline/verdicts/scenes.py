@@ -3,7 +3,9 @@ scene x seed cases, and the learned policy against the best fixed (gamma, beta).
 
 A case is *feasible* when some (gamma, beta) of learn-hyper's landscape grid keeps the hand's
 safety radius on its scene: evaluate then judges the hand's row, which is "infeasible" otherwise
-(a NaN in the summary's ``holds:`` column). Shares are taken over the feasible cases that ran.
+(a NaN in the summary's ``holds:`` column). Shares are taken over the feasible cases that ran. The
+link row is infeasible, too, where an obstacle meets the arm resting at its goal posture at the
+end: every rollout ends there, whatever its (gamma, beta).
 """
 
 from __future__ import annotations
@@ -55,6 +57,8 @@ def counts(frame) -> dict[str, int]:
     ok = frame[frame["status"] == "ok"]
     feasible = ok[ok[HAND].notna()]
     out = {"ran": len(ok), "feasible": len(feasible), "infeasible": len(ok) - len(feasible)}
+    if LINKS in frame.columns:  # feasible for the hand, but ending in the arm's goal posture
+        out["links_infeasible"] = int(feasible[LINKS].isna().sum())
     if {LEARNED, FIXED} <= set(frame.columns):
         diff = (feasible[LEARNED] - feasible[FIXED]).dropna()
         out |= {"wins": int((diff > 0).sum()), "ties": int((diff == 0).sum()), "losses": int((diff < 0).sum())}

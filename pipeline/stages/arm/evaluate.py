@@ -73,6 +73,7 @@ UNITS = {
     "min_link_distance_without_hand": "m",
     "nearest_link_index": "1",
     "links_nearer_than_hand_share": "1",
+    "goal_posture_clearance": "m",
 }
 # the simulated motion's (issue 24), scored as the kinematic one
 UNITS |= {f"sim_{key}": UNITS[key] for key in ("min_obstacle_distance", "goal_error", "joint_limit_violations", "min_joint_limit_margin",
@@ -108,6 +109,14 @@ def whole_arm(links: np.ndarray, names: tuple[str, ...], hand: np.ndarray) -> di
         out["min_link_distance_without_hand"] = float(nearest_other.min())
         out["links_nearer_than_hand_share"] = float(np.mean(nearest_other < hand.min(axis=1)))
     return out
+
+
+def goal_posture_clearance(clearance, q_goal: np.ndarray, scene, end: float) -> float:
+    """The closest any link of the arm at its demonstrated goal posture q_goal (n,) rad comes to
+    any obstacle's surface at the motion's end time ``end`` (s), m; NaN without collision geometry."""
+    if clearance is None:
+        return float("nan")
+    return float(clearance.distances(q_goal[None], scene.tracks(np.array([end]))[0], scene.radii).min())
 
 
 def dynamic_scores(sim: Artifact, robot, scene, clearance, t: np.ndarray, goal: np.ndarray, safety: float,
@@ -193,6 +202,11 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     # the hand's radius can be kept on this scene only if some (gamma, beta) of learn-hyper's
     # landscape grid keeps it there; else the row says "infeasible", not "fails"
     feasible = metrics["landscape_safe_cells"] > 0
+    # every rollout, whatever its (gamma, beta), ends at the demonstrated goal posture: an obstacle
+    # that meets the arm resting there at the end cannot be avoided, and the link row says so
+    settled = goal_posture_clearance(clearance, fused.array("fused/mean", (None, 2 * n))[-1, :n], scene, t[-1])
+    metrics["goal_posture_clearance"] = settled
+    links_feasible = not settled <= 0.0
     rows = [
         verdicts.judge(
             "the fused trajectory meets both spaces' constraints (§3.1)",
@@ -213,6 +227,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             "no arm link touches an obstacle (issue 23)",
             "closest approach of any link's collision mesh to any obstacle's surface",
             metrics.get("min_link_distance", float("nan")), ">", 0.0, 0 if links is None else links.size, unit="m",
+            feasible=links_feasible,
         ),
         verdicts.judge(
             "the goal is reached (issue 23)",
