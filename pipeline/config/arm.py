@@ -337,6 +337,9 @@ class Simulate(Section):
     control stage's push instants, along the largest- and the smallest-variance direction of the
     hand's Cartesian covariance there; each is followed for ``push_window`` s from its start, and
     has recovered once the hand stays within ``recovery`` m of its unpushed path.
+
+    ``effort``: the torque limits, N m per joint of robot.joints; left out, the URDF's ``effort``
+    (iCubGazeboV2_5 gives 50000 N m, a simulator's placeholder, so nothing saturates there).
     """
 
     dt: Annotated[float, Field(ge=1e-5, le=0.04)] = 1e-3
@@ -346,6 +349,7 @@ class Simulate(Section):
     push_duration: Length = 0.2
     push_window: Length = 1.0
     recovery: Length = 1e-3
+    effort: Annotated[list[Positive], Field(min_length=1, max_length=64)] | None = None
 
     @model_validator(mode="after")
     def _window(self):
@@ -413,6 +417,9 @@ class ArmConfig(Experiment):
     @model_validator(mode="after")
     def _simulation_step(self):
         # the controller updates every train_cdmp.dt and holds its command for whole simulation steps
+        if self.simulate.effort is not None and len(self.simulate.effort) != len(self.robot.joints):
+            raise ValueError(f"simulate.effort needs {len(self.robot.joints)} values (N m), one per robot.joints; "
+                             f"got {len(self.simulate.effort)}")
         ratio = self.train_cdmp.dt / self.simulate.dt
         if abs(ratio - round(ratio)) > 1e-6 * ratio:
             raise ValueError(f"simulate.dt ({self.simulate.dt:g} s) must divide train_cdmp.dt ({self.train_cdmp.dt:g} s), "

@@ -78,6 +78,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                          "core.dynamics simulates a revolute chain")
     n = robot.n_joints
     inertias, effort = robot.dynamics()
+    if spec.effort is not None:  # the config's limits in place of the URDF's
+        effort = np.asarray(spec.effort, dtype=float)
     model = dynamics.Dynamics(robot.chain, inertias)
     control, fused = inputs["control"], inputs["fuse"]
     t = control.array("t", (None,))
@@ -218,6 +220,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     })
     attrs = {
         "controller": spec.controller, "integrator": spec.integrator, "dt": spec.dt, "reading": str(control.attrs["precision"]),
+        "effort_source": "simulate.effort" if spec.effort is not None else "the URDF",
         "convergence": convergence, "pd_stiffness": stiffness, "pd_damping": damping,
         "verdicts": json.dumps([row.to_json() for row in rows]), "metrics": json.dumps(metrics),
     }
@@ -227,7 +230,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
                         f"(more than {1e3 * CONVERGENCE:g} mm): lower simulate.dt or use rk4")
     share = results[spec.controller]["summary"]["saturation_share"]
     if share > 0:
-        warnings.append(f"the {spec.controller} torques hit their URDF effort limits at {100 * share:.2f} % of joint-steps")
+        warnings.append(f"the {spec.controller} torques hit their effort limits at {100 * share:.2f} % of joint-steps "
+                        f"(limits from {attrs['effort_source']})")
     s = results[spec.controller]["summary"]
     return StageResult(
         datasets=datasets, attrs=attrs, warnings=warnings,
