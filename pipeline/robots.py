@@ -241,10 +241,10 @@ class UrdfArm(Robot):
 
     def dynamics(self):
         """The reduced model's rigid bodies for core.dynamics: the link each joint moves (its fixed
-        children lumped in by the reduction), as core.dynamics.Inertias in the chain's joint order
+        children lumped in by the reduction), as core.chain.Inertias in the chain's joint order
         (pinocchio's), and the active joints' effort limits (n_joints,) N m in q order, np.inf
         where the URDF gives none (inf or 0)."""
-        from pipeline.core.dynamics import Inertias
+        from pipeline.core.chain import Inertias
 
         model = self._model
         bodies = [model.inertias[i] for i in range(1, model.njoints)]

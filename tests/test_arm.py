@@ -44,7 +44,9 @@ def test_the_icub_pipeline_runs_and_every_stage_is_fresh_after(icub_run, monkeyp
     assert [line.split()[:2] for line in status if line] == [[s, "fresh"] for s in stages]
     reports = icub_run / "reports" / "icub_transport"
     figures = ("fig5_gmm.png", "fused_joints.png", "fig7_cartesian.png", "fig8_learning.png", "fig_landscape.png",
-               "fig_field_maps.png", "joints.png", "gains_full.png", "gains_position.png", "mic_sensitivity.png")
+               "fig_field_maps.png", "joints.png", "gains_full.png", "gains_position.png", "mic_sensitivity.png",
+               "fig_scene.png", "fig_clearance.png", "fig_filmstrip.png", "fig_sim_pushes.png", "fig_sim_torques.png",
+               "fig_sim_paths.png")
     for name in figures:
         assert (reports / name).read_bytes()[:4] == b"\x89PNG"
     written = json.loads((reports / "metrics.json").read_text())

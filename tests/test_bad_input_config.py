@@ -117,6 +117,8 @@ SIZES = {
     "CrKR, trials": (ICUB, ["learn_hyper.trials=100000"], ["learn_hyper.trials: Input should be less than or equal to 10000"]),
     "LQT": (ICUB, ["control.horizon=80", "train_cdmp.dt=0.01"], ["control.horizon: the LQT gains of", "(horizon 80 x 7 joints)^2", "at most 4 GiB"]),
     "LQT, horizon": (ICUB, ["control.horizon=200"], ["control.horizon: Input should be less than or equal to 80"]),
+    "simulate steps": (ICUB, ["simulate.dt=1e-4", "simulate.push_window=10"],
+                       ["simulate.dt: (9.28 s + 50 push windows of 10 s) / 0.0001 s", "integration steps per controller; at most 5,000,000"]),
 }
 
 

@@ -224,4 +224,4 @@ def test_the_arm_report_draws_the_scene_figures_for_two_obstacles_one_moving(two
     for name in FIGURES:
         _png((two_obstacles / name).read_bytes())
         assert f"({name})" in report
-    assert html.count("data:image/png;base64,") == 13  # the ten figures before and these three
+    assert html.count("data:image/png;base64,") == 16  # the ten figures before, these three and simulate's three

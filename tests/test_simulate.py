@@ -145,7 +145,8 @@ def test_evaluate_scores_the_simulated_motion_beside_the_kinematic_one(arm):
                   "under dynamics (computed_torque): no arm link touches an obstacle",
                   "under dynamics (computed_torque): the goal is reached",
                   "under dynamics (computed_torque): no joint leaves its limits",
-                  "under dynamics (computed_torque): the closed loop is stable, every push recovers within the window",
+                  "under dynamics (computed_torque): the closed loop is stable, every push's deviation decays",
+                  "under dynamics (computed_torque): every push recovers within the window",
                   "minimal intervention as effort: computed_torque spends less torque than the constant-gain PD"):
         assert claim in claims
 

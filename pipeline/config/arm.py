@@ -22,6 +22,7 @@ from pipeline.config.limits import (
     gmm_bound,
     lqt_bound,
     rollout_bound,
+    simulation_bound,
     steps_bound,
 )
 from pipeline.config.sections import (
@@ -342,14 +343,14 @@ class Simulate(Section):
     (iCubGazeboV2_5 gives 50000 N m, a simulator's placeholder, so nothing saturates there).
     """
 
-    dt: Annotated[float, Field(ge=1e-5, le=0.04)] = 1e-3
+    dt: Annotated[float, Field(ge=1e-4, le=0.04)] = 1e-3
     integrator: Literal["euler", "rk4"] = "rk4"
     controller: Literal["computed_torque", "impedance"] = "computed_torque"
     push_force: Positive = 5.0
     push_duration: Length = 0.2
     push_window: Length = 1.0
     recovery: Length = 1e-3
-    effort: Annotated[list[Positive], Field(min_length=1, max_length=64)] | None = None
+    effort: Annotated[list[Positive], Field(min_length=1)] | None = None  # one per joint: checked below
 
     @model_validator(mode="after")
     def _window(self):
@@ -415,18 +416,6 @@ class ArmConfig(Experiment):
         return self
 
     @model_validator(mode="after")
-    def _simulation_step(self):
-        # the controller updates every train_cdmp.dt and holds its command for whole simulation steps
-        if self.simulate.effort is not None and len(self.simulate.effort) != len(self.robot.joints):
-            raise ValueError(f"simulate.effort needs {len(self.robot.joints)} values (N m), one per robot.joints; "
-                             f"got {len(self.simulate.effort)}")
-        ratio = self.train_cdmp.dt / self.simulate.dt
-        if abs(ratio - round(ratio)) > 1e-6 * ratio:
-            raise ValueError(f"simulate.dt ({self.simulate.dt:g} s) must divide train_cdmp.dt ({self.train_cdmp.dt:g} s), "
-                             "the controller's step, into whole steps")
-        return self
-
-    @model_validator(mode="after")
     def _sizes(self):
         # Recorded demonstrations (demos.kind: file) tell their durations and samples only when
         # read: stages check those sizes with refuse_size and the same bounds.
@@ -438,4 +427,17 @@ class ArmConfig(Experiment):
         gmm_bound(demos.count * demos.longest_samples, self.fit.components, 1 + 2 * max(n, 3))
         rollout_bound(steps + 1, n)
         lqt_bound(steps + 1, self.control.horizon, n)
+        simulation_bound(demos.longest, self.simulate.push_window, self.control.pushes, self.simulate.dt, n)
+        return self
+
+    @model_validator(mode="after")
+    def _simulation_step(self):
+        # the controller updates every train_cdmp.dt and holds its command for whole simulation steps
+        if self.simulate.effort is not None and len(self.simulate.effort) != len(self.robot.joints):
+            raise ValueError(f"simulate.effort needs {len(self.robot.joints)} values (N m), one per robot.joints; "
+                             f"got {len(self.simulate.effort)}")
+        ratio = self.train_cdmp.dt / self.simulate.dt
+        if abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ValueError(f"simulate.dt ({self.simulate.dt:g} s) must divide train_cdmp.dt ({self.train_cdmp.dt:g} s), "
+                             "the controller's step, into whole steps")
         return self

@@ -23,11 +23,13 @@ from pipeline.errors import LamicError
 MAX_SAMPLES = 100_000  # samples of one demonstration or path: duration / dt + 1
 MAX_TOTAL_SAMPLES = 1_000_000  # samples of all demonstrations together (as stages.demos.MAX_SAMPLES)
 MAX_STEPS = 20_000  # integration steps of one CDMP rollout: the movement's duration / train_cdmp.dt
+MAX_SIM_STEPS = 5_000_000  # simulate's integration steps per controller: ~40 s of RK4 (8 us a step); the paper's 59,000
 MAX_BYTES = 4 << 30  # 4 GiB: the largest estimated working set of one stage's arrays
 # Estimates of those working sets, bytes per element of the sizes they multiply, measured:
 GMM_BYTES = 24  # EM (core.gmm): three (H, N, D) double arrays
 CRKR_BYTES = 8  # CrKR (core.crkr): per run, a packed Cholesky factor of n (n + 1) / 2 doubles
 LQT_BYTES = 40  # batch LQT gains (core.mic.lqt_gains): ~34-40 bytes per T (m n)^2, measured
+SIM_BYTES = 8 * 5  # simulate's unpushed run, recorded at every step: q, qd, command, torque (n each) and the hand
 ROLLOUT_BYTES = 80  # learn-hyper's batched rollouts: ~10 (rows, T, n) double arrays
 ROLLOUT_ROWS = 400  # rows of one batched rollout (stages.arm.rollout_evaluator.BATCH)
 MAX_MAGNITUDE = 1e6  # largest |length| (m), |angle| (rad) or time (s): 10^6 times the problem's scale
@@ -116,3 +118,14 @@ def rollout_bound(steps: float, joints: int) -> None:
     """learn-hyper's batched rollouts: ROLLOUT_ROWS rows of ``steps`` steps and ``joints`` joints."""
     check_bytes(f"train_cdmp.dt: learn-hyper's rollouts of {ROLLOUT_ROWS} x {_count(steps)} steps x {joints} joints",
                 ROLLOUT_BYTES * ROLLOUT_ROWS * steps * max(joints, 3), "raise train_cdmp.dt or shorten the movement")
+
+
+def simulation_bound(motion: float, window: float, pushes: int, dt: float, joints: int) -> None:
+    """simulate (issue 24): per controller, the unpushed run over ``motion`` + ``window`` s and
+    2 ``pushes`` windows of ``window`` s, at ``dt`` s; the unpushed run is recorded at every step."""
+    run = (motion + window) / dt
+    check_size(f"simulate.dt: ({motion:.4g} s + {2 * pushes} push windows of {window:.4g} s) / {dt:.4g} s",
+               run + 2 * pushes * window / dt, MAX_SIM_STEPS, "integration steps per controller",
+               "raise simulate.dt, shorten simulate.push_window or lower control.pushes")
+    check_bytes(f"simulate.dt: the unpushed run's {_count(run)} steps x {joints} joints",
+                SIM_BYTES * run * max(joints, 3), "raise simulate.dt or shorten the movement")

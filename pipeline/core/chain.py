@@ -145,6 +145,52 @@ def fk_jacobian(chain: Chain, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _point(chain, rot, origin, chain.tip_joint, chain.tip_offset)
 
 
+@dataclass(frozen=True)
+class Inertias:
+    """The rigid body each joint of a Chain moves, in the chain's joint order (core.dynamics
+    simulates the arm with them; pipeline.robots reads them from the reduced model).
+
+    Attributes
+    ----------
+    mass : ndarray, shape (n,)
+        kg, > 0.
+    com : ndarray, shape (n, 3)
+        Centre of mass in the joint's frame, m.
+    inertia : ndarray, shape (n, 3, 3)
+        Rotational inertia about the centre of mass, in the joint's frame's axes, kg m^2; symmetric.
+    """
+
+    mass: np.ndarray
+    com: np.ndarray
+    inertia: np.ndarray
+
+    def __post_init__(self):
+        mass = np.asarray(self.mass, dtype=float).reshape(-1)
+        com = np.asarray(self.com, dtype=float)
+        inertia = np.asarray(self.inertia, dtype=float)
+        n = mass.shape[0]
+        if n < 1 or com.shape != (n, 3) or inertia.shape != (n, 3, 3):
+            raise ValueError(f"need n >= 1 masses, (n, 3) centres of mass and (n, 3, 3) inertias; got {mass.shape}, {com.shape}, {inertia.shape}")
+        if not (np.isfinite(mass).all() and np.isfinite(com).all() and np.isfinite(inertia).all()):
+            raise ValueError("masses, centres of mass and inertias must be finite")
+        if not (mass > 0).all():
+            raise ValueError(f"masses must be > 0, got {mass.tolist()}")
+        if not np.allclose(inertia, inertia.transpose(0, 2, 1), rtol=0, atol=1e-12 * max(1.0, float(np.abs(inertia).max()))):
+            raise ValueError("inertias must be symmetric")
+        # C-contiguous and writeable, as core.dynamics' compiled functions take them
+        for name, value in (("mass", mass), ("com", com), ("inertia", inertia)):
+            object.__setattr__(self, name, np.array(value, order="C"))
+
+    @property
+    def count(self) -> int:
+        return int(self.mass.shape[0])
+
+    def check(self, chain: Chain) -> None:
+        """Refuse inertias of another number of joints than the chain's."""
+        if self.count != chain.n_joints:
+            raise ValueError(f"{self.count} inertias for a chain of {chain.n_joints} joints")
+
+
 def points_fk_jacobian(chain: Chain, points: ControlPoints, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Positions and linear Jacobians of several control points, one configuration, in plain numpy.
 

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from pipeline.core.chain import Chain
+from pipeline.core.chain import Chain, Inertias
 from pipeline.core.rollout_kernel import _placements
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  # m/s^2, world frame
@@ -61,51 +61,6 @@ INTEGRATORS = {"euler": EULER, "rk4": RK4}
 # the control step and the push window of a time step are read at its start; a time within this
 # fraction of a step (or control step) of a boundary counts as past it, against rounding in k dt
 _BOUNDARY = 1e-9
-
-
-@dataclass(frozen=True)
-class Inertias:
-    """The rigid body each joint of a core.chain.Chain moves, in the chain's joint order.
-
-    Attributes
-    ----------
-    mass : ndarray, shape (n,)
-        kg, > 0.
-    com : ndarray, shape (n, 3)
-        Centre of mass in the joint's frame, m.
-    inertia : ndarray, shape (n, 3, 3)
-        Rotational inertia about the centre of mass, in the joint's frame's axes, kg m^2; symmetric.
-    """
-
-    mass: np.ndarray
-    com: np.ndarray
-    inertia: np.ndarray
-
-    def __post_init__(self):
-        mass = np.asarray(self.mass, dtype=float).reshape(-1)
-        com = np.asarray(self.com, dtype=float)
-        inertia = np.asarray(self.inertia, dtype=float)
-        n = mass.shape[0]
-        if n < 1 or com.shape != (n, 3) or inertia.shape != (n, 3, 3):
-            raise ValueError(f"need n >= 1 masses, (n, 3) centres of mass and (n, 3, 3) inertias; got {mass.shape}, {com.shape}, {inertia.shape}")
-        if not (np.isfinite(mass).all() and np.isfinite(com).all() and np.isfinite(inertia).all()):
-            raise ValueError("masses, centres of mass and inertias must be finite")
-        if not (mass > 0).all():
-            raise ValueError(f"masses must be > 0, got {mass.tolist()}")
-        if not np.allclose(inertia, inertia.transpose(0, 2, 1), rtol=0, atol=1e-12 * max(1.0, float(np.abs(inertia).max()))):
-            raise ValueError("inertias must be symmetric")
-        object.__setattr__(self, "mass", _c(mass))
-        object.__setattr__(self, "com", _c(com))
-        object.__setattr__(self, "inertia", _c(inertia))
-
-    @property
-    def count(self) -> int:
-        return int(self.mass.shape[0])
-
-    def check(self, chain: Chain) -> None:
-        """Refuse inertias of another number of joints than the chain's."""
-        if self.count != chain.n_joints:
-            raise ValueError(f"{self.count} inertias for a chain of {chain.n_joints} joints")
 
 
 def _c(x, dtype=float) -> np.ndarray:

@@ -143,7 +143,8 @@ ARM = (
         module="arm.report",
         reads="every artifact, the robot, report and obstacle sections and the metrics.h5 of each report.seeds run",
         writes="reports/<run>/report.md, report.html, fig5_gmm.png, fused_joints.png, fig7_cartesian.png, "
-        "fig8_learning.png, fig_landscape.png, fig_field_maps.png, joints.png, gains_full.png, gains_position.png, mic_sensitivity.png",
+        "fig8_learning.png, fig_landscape.png, fig_field_maps.png, joints.png, gains_full.png, gains_position.png, mic_sensitivity.png, "
+        "fig_scene.png, fig_clearance.png, fig_filmstrip.png, fig_sim_pushes.png, fig_sim_torques.png, fig_sim_paths.png",
         companion_input="evaluate",
         shared=False,
     ),

@@ -205,7 +205,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     # every rollout, whatever its (gamma, beta), ends at the demonstrated goal posture: an obstacle
     # that meets the arm resting there at the end cannot be avoided, and the link row says so
     settled = goal_posture_clearance(clearance, fused.array("fused/mean", (None, 2 * n))[-1, :n], scene, t[-1])
-    metrics["goal_posture_clearance"] = settled
+    if np.isfinite(settled):  # none without collision geometry
+        metrics["goal_posture_clearance"] = settled
     links_feasible = not settled <= 0.0
     rows = [
         verdicts.judge(

@@ -1,9 +1,13 @@
 """Stage report for the arm: report.md and a self-contained report.html in reports/<run>/, with
 the metrics beside the paper's values, a sentence on each of the paper's claims, and the figures
 fig5_gmm.png, fused_joints.png, fig7_cartesian.png, fig8_learning.png, fig_landscape.png,
-fig_field_maps.png, joints.png, gains_full.png, gains_position.png and mic_sensitivity.png. The
-claims judged per CrKR weighting get a column pair per weighting; the per-seed tables give both
-weightings, where the executed hand passed the obstacle, and the field map's numbers.
+fig_field_maps.png, joints.png, gains_full.png, gains_position.png, mic_sensitivity.png, the scene's
+fig_scene.png, fig_clearance.png and fig_filmstrip.png, and the execution under rigid-body dynamics
+(stage simulate): fig_sim_pushes.png, fig_sim_torques.png and fig_sim_paths.png. The claims judged
+per CrKR weighting get a column pair per weighting; the per-seed tables give both weightings, where
+the executed hand passed the obstacle, the field map's numbers and the dynamic execution's beside
+the kinematic one's. The section "Execution under rigid-body dynamics" sets each kinematic claim
+beside its "under dynamics" counterpart and the three simulated controllers side by side.
 
 runs/<run>/report.h5 records the sha256 of every file written, so that a report file edited or
 deleted afterwards makes the stage stale.
@@ -21,6 +25,7 @@ from pipeline.store import Artifact, Data
 from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import arm, document, learning, mic, parallel
+from pipeline.report import dynamics as figures_dynamics
 from pipeline.report import scene as figures_scene
 from pipeline.core.chain import Chain, fk_jacobian, joint_origins
 from pipeline.core.cdmp import FIELD_MAPS
@@ -58,6 +63,23 @@ CAPTIONS = {
                          "polyline through the joint origins from the shoulder to the hand (forward kinematics of the "
                          "executed joints), the earlier poses faint, the hand path so far and the obstacles where they are "
                          "at that instant; one view angle, equal axis scales.",
+    "fig_sim_pushes.png": "Pushes under rigid-body dynamics (stage simulate): at each of the control stage's push instants a "
+                          "force of simulate.push_force on the hand for simulate.push_duration (shaded), along the largest- "
+                          "(red) and the smallest-variance (blue) direction of the demonstrations' Cartesian covariance "
+                          "there, each followed from the unpushed state at that instant. Drawn: the hand's deviation from "
+                          "its unpushed path over the window, the median over the instants with the inter-quartile band, "
+                          "each push thin, on a log axis; dashed, the recovery tolerance simulate.recovery. One panel per "
+                          "controller: MIC by computed torque (the paper's reading), MIC as an impedance (beyond the "
+                          "paper) and the constant-gain PD of MIC's mean stiffness and damping.",
+    "fig_sim_torques.png": "The executed controller's joint torques over the unpushed motion under rigid-body dynamics, "
+                           "with the gravity torque g(q) of the same configurations dashed: the effort the "
+                           "minimal-intervention rows count is the gap between the two, integral of ||τ − g(q)||² dt.",
+    "fig_sim_paths.png": "The executed controller's simulated hand path beside the kinematic one (the control stage's "
+                         "discrete rollout, Figure 7's executed path) and the double integrator's (the same held law, "
+                         "qdd = u): x, y, z over time and the distances between them. Where the double integrator lies "
+                         "on the simulated path (computed torque with the exact model), the gap from the kinematic path "
+                         "is the held law evaluated on the state at every simulation step rather than at the control "
+                         "steps, not the arm's mass.",
 }
 PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 
@@ -65,8 +87,16 @@ PAPER_FIELD = (ARM["learned_gamma"], ARM["learned_beta"])
 # The figures in the order they are taken for drawing: the slowest first, so that the processes
 # drawing them (pipeline.report.parallel) finish at about the same time.
 DRAWING_ORDER = ("fig_filmstrip.png", "gains_full.png", "gains_position.png", "mic_sensitivity.png", "joints.png",
-                 "fused_joints.png", "fig8_learning.png", "fig5_gmm.png", "fig_scene.png", "fig7_cartesian.png",
-                 "fig_clearance.png", "fig_landscape.png", "fig_field_maps.png")
+                 "fig_sim_torques.png", "fig_sim_pushes.png", "fused_joints.png", "fig8_learning.png", "fig5_gmm.png",
+                 "fig_scene.png", "fig7_cartesian.png", "fig_clearance.png", "fig_sim_paths.png", "fig_landscape.png",
+                 "fig_field_maps.png")
+# The controllers of stage simulate, as the report names them
+CONTROLLER_LABELS = {"computed_torque": "MIC, computed torque (the paper's reading)",
+                     "impedance": "MIC, impedance (beyond the paper)",
+                     "pd": "constant-gain PD (MIC's mean stiffness and damping)"}
+# m: halving simulate.dt may move the executed hand path by less; stages.arm.simulate.CONVERGENCE
+# (not imported: that module brings numba's 0.9 s import into the report)
+SIM_CONVERGENCE = 1e-4
 
 
 def _drawing(config: Config, inputs: dict[str, Artifact]) -> parallel.Drawing:
@@ -182,7 +212,58 @@ def _figure_calls(config: Config, inputs: dict[str, Artifact]) -> dict[str, tupl
         "joints.png": (arm.joints_figure, (t_roll, joints, lower, upper, names, dpi)),
         **mic.figure_calls(control, names, dpi),
         **scene_calls(config, scene, cdmp, control, inputs["evaluate"], dpi),
+        **simulate_calls(inputs["simulate"], control, names, dpi),
     }
+
+
+def _sim_controllers(sim: Artifact) -> list[str]:
+    """The controllers sim.h5 holds, in CONTROLLER_LABELS' order."""
+    held = {name.split("/")[0] for name in sim.dataset_names()}
+    return [c for c in CONTROLLER_LABELS if c in held]
+
+
+def simulate_calls(sim: Artifact, control: Artifact, names: list[str], dpi: int) -> dict[str, tuple]:
+    """The figures of the execution under rigid-body dynamics (pipeline.report.dynamics): each
+    controller's push responses, the executed controller's torques and its hand path beside the
+    kinematic one (control.h5's) and the double integrator's."""
+    t = sim.array("t", (None,))
+    k, n = t.shape[0], len(names)
+    window_t = sim.array("pushes/window_t", (None,))
+    pushes = sim.array("pushes/variance", (None,)).shape[0]
+    spec = sim.config["simulate"]
+    controller = str(sim.attrs["controller"])
+    responses = {}
+    for c in _sim_controllers(sim):
+        label = CONTROLLER_LABELS[c] + (", executed" if c == controller else "")
+        if c == "pd":
+            label += f"\nK = {float(sim.attrs['pd_stiffness']):.3g} 1/s², D = {float(sim.attrs['pd_damping']):.3g} 1/s"
+        responses[label] = (sim.array(f"{c}/pushes/gap", (pushes, window_t.shape[0])),
+                            sim.array(f"{c}/pushes/recovered", (pushes,)).astype(bool))
+    return {
+        "fig_sim_pushes.png": (figures_dynamics.push_figure, (
+            window_t, responses, float(spec["push_duration"]), float(spec["recovery"]), float(spec["push_force"]), dpi)),
+        "fig_sim_torques.png": (figures_dynamics.torque_figure, (
+            t, sim.array("torque", (k, n)), sim.array(f"{controller}/gravity_torque", (k, n)), sim.array("effort", (n,)),
+            sim.array(f"{controller}/saturated", (n,)), names, controller, dpi, _effort_source(sim))),
+        "fig_sim_paths.png": (figures_dynamics.paths_figure, (
+            t, sim.array("x", (k, 3)), control.array("x", (k, 3)), sim.array("ideal/x", (k, 3)), controller, dpi)),
+    }
+
+
+def _effort_source(sim: Artifact) -> str:
+    """Where simulate's effort limits came from: the config's simulate.effort, else the URDF."""
+    return "URDF" if sim.config["simulate"].get("effort") is None else "simulate.effort"
+
+
+def captions(sim: Artifact) -> dict[str, str]:
+    """CAPTIONS, the torques' saying where the effort limits are when the figure leaves them out."""
+    controller, source = str(sim.attrs["controller"]), _effort_source(sim)
+    torque = sim.array("torque", (None, None))
+    k, n = torque.shape
+    note = figures_dynamics.limits_note(torque, sim.array(f"{controller}/gravity_torque", (k, n)), sim.array("effort", (n,)), source)
+    if not note:
+        note = f"Dotted: the {source} effort limits ±τ_max."
+    return {**CAPTIONS, "fig_sim_torques.png": f"{CAPTIONS['fig_sim_torques.png']} {note}"}
 
 
 def arm_polylines(chain: Chain, q: np.ndarray) -> np.ndarray:
@@ -261,6 +342,18 @@ SEED_TABLES = {
         ("mic_full_ratio", "full: median ratio"),
         ("mic_full_share", "full: share"),
         ("mic_full_spearman", "full: Spearman"),
+    ),
+    "Under dynamics (stage simulate, computed torque), beside the kinematic execution": (
+        ("min_obstacle_distance", "kinematic: closest approach (m)"),
+        ("sim_min_obstacle_distance", "under dynamics: closest approach (m)"),
+        ("min_link_distance", "kinematic: closest link (m)"),
+        ("sim_min_link_distance", "under dynamics: closest link (m)"),
+        ("goal_error", "kinematic: goal error (m)"),
+        ("sim_goal_error", "under dynamics: goal error (m)"),
+        ("mic_position_ratio", "kinematic, position reading: push ratio high / low"),
+        ("sim_computed_torque_ratio", "under dynamics: push ratio high / low"),
+        ("sim_computed_torque_unrecovered", "under dynamics: unrecovered pushes"),
+        ("sim_kinematic_gap", "simulated hand's largest distance from the kinematic path (m)"),
     ),
 }
 
@@ -392,6 +485,128 @@ def field_map_table(cdmp: Artifact, crkr: Artifact) -> tuple[list[str], list[lis
     return ["quantity", "value"], rows
 
 
+def counterparts(reading: str, controller: str) -> dict[str, str]:
+    """Each "under dynamics" claim (stage simulate's and evaluate's dynamic_scores') by the
+    kinematic claim it repeats under rigid-body dynamics (control's executed reading, evaluate's)."""
+    dynamic = f"under dynamics ({controller}): "
+    return {
+        "the field bypasses the obstacle (§4.2)": dynamic + "the hand keeps the safety radius",
+        "no joint leaves its limits during avoidance (§4.2)": dynamic + "no joint leaves its limits",
+        "no arm link touches an obstacle (issue 23)": dynamic + "no arm link touches an obstacle",
+        "the goal is reached (issue 23)": dynamic + "the goal is reached",
+        f"minimal intervention ({reading} reading): pushes along high-variance directions deviate more":
+            dynamic + "pushes along high-variance directions deviate the hand more",
+        f"minimal intervention ({reading} reading): deviation grows with the demonstrations' variance":
+            dynamic + "deviation grows with the demonstrations' variance",
+        f"the closed loop ({reading} reading) is stable at every step":
+            dynamic + "the closed loop is stable, every push's deviation decays",
+    }
+
+
+DYNAMIC_HEADER = ["claim", "statistic", "value", "threshold", "verdict",
+                  "under dynamics", "statistic", "value", "threshold", "verdict"]
+
+
+def dynamic_verdict_table(rows: list[verdicts.Verdict], sim: Artifact) -> tuple[list[str], list[list[str]]]:
+    """The kinematic claims beside their counterparts under dynamics, one row per statistic (the
+    i-th row of a claim beside the i-th of its counterpart); then the dynamic rows without a
+    kinematic counterpart (the effort rows: the kinematic model has no torque)."""
+    controller = str(sim.attrs["controller"])
+    pairs = counterparts(str(sim.attrs["reading"]), controller)
+    own = {json.dumps(row, sort_keys=True) for row in json.loads(sim.attrs.get("verdicts", "[]"))}
+    dynamic = [v for v in rows if v.claim.startswith("under dynamics (") or json.dumps(v.to_json(), sort_keys=True) in own]
+    by_claim: dict[str, list[verdicts.Verdict]] = {}
+    for v in rows:
+        by_claim.setdefault(v.claim, []).append(v)
+    prefix = f"under dynamics ({controller}): "
+    table, used = [], set()
+    for kinematic, counterpart in pairs.items():
+        mine, theirs = by_claim.get(kinematic, []), [v for v in dynamic if v.claim == counterpart]
+        for i in range(max(len(mine), len(theirs))):
+            k = mine[i].row() if i < len(mine) else ["—"] * 6
+            d = theirs[i].row() if i < len(theirs) else [counterpart, "—", "—", "—", "—", "—"]
+            same = i < len(mine) and i < len(theirs) and mine[i].statistic == theirs[i].statistic
+            table.append([kinematic if i < len(mine) else "—", *k[1:4], k[5],
+                          d[0].removeprefix(prefix), "the same" if same else d[1], *d[2:4], d[5]])
+            used.update(id(v) for v in theirs[i : i + 1])
+    for v in dynamic:
+        if id(v) not in used:
+            d = v.row()
+            table.append(["— (no kinematic counterpart)", "—", "—", "—", "—", d[0].removeprefix(prefix), d[1], *d[2:4], d[5]])
+    return DYNAMIC_HEADER, table
+
+
+def controllers_table(sim: Artifact) -> tuple[list[str], list[list[str]]]:
+    """The simulated controllers side by side: what they spend, how far the pushes move the hand,
+    the minimal-intervention statistics of each, the recovery and the saturation (simulate's
+    metrics); the effort and the task-direction deviation also as a share of the PD's."""
+    metrics = json.loads(sim.attrs["metrics"])
+    controllers = _sim_controllers(sim)
+    executed = str(sim.attrs["controller"])
+    pushes = sim.array("pushes/variance", (None,)).shape[0]
+
+    def value(c: str, key: str) -> float:
+        entry = metrics.get(f"sim_{c}_{key}")
+        return float("nan") if entry is None or entry[0] is None else float(entry[0])
+
+    def against_pd(key: str, scale: float = 1.0):
+        def cell(c: str) -> str:
+            v = value(c, key)
+            text = f"{scale * v:.4g}"
+            if c != "pd" and "pd" in controllers:
+                text += f" ({v / value('pd', key):.2f} × PD)"
+            return text
+        return cell
+
+    rows = {
+        "effort over the unpushed motion, ∫‖τ − g(q)‖² dt (N² m² s)": against_pd("effort_motion"),
+        "mean effort over a push window (N² m² s)": against_pd("effort_pushes"),
+        "task-direction deviation: mean hand deviation under the smallest-variance pushes (mm)": against_pd("task_deviation", 1e3),
+        "pushes: median deviation ratio high / low": lambda c: f"{value(c, 'ratio'):.4g}",
+        "pushes: share of instants where high variance deviates more": lambda c: f"{value(c, 'share'):.3g}",
+        "pushes: Spearman of deviation against the variance along the push": lambda c: f"{value(c, 'spearman'):.3g}",
+        "pushes not recovered within the window": lambda c: f"{int(value(c, 'unrecovered'))} of {pushes}",
+        "slowest recovery among the recovered, after the push ends (s)":
+            lambda c: f"{value(c, 'recovery_max'):.3g}" if np.isfinite(value(c, "recovery_max")) else "— (none recovered)",
+        "largest peak deviation (mm)": lambda c: f"{1e3 * value(c, 'peak_max'):.3g}",
+        "share of joint-steps at an effort limit": lambda c: f"{100 * value(c, 'saturation_share'):.3g} %",
+    }
+    labels = {c: CONTROLLER_LABELS[c] + (", executed" if c == executed else "") for c in controllers}
+    if "pd" in labels:
+        labels["pd"] += f": K = {float(sim.attrs['pd_stiffness']):.3g} 1/s², D = {float(sim.attrs['pd_damping']):.3g} 1/s"
+    return ["", *labels.values()], [[name, *(fn(c) for c in controllers)] for name, fn in rows.items()]
+
+
+def dynamics_blocks(sim: Artifact, rows: list[verdicts.Verdict]) -> list[tuple]:
+    """The report's section on the execution under rigid-body dynamics (stage simulate)."""
+    a, spec = sim.attrs, sim.config["simulate"]
+    controller, convergence = str(a["controller"]), float(a["convergence"])
+    metrics = json.loads(a["metrics"])
+    gap, model = (1e3 * float(metrics[key][0]) for key in ("sim_kinematic_gap", "sim_model_gap"))
+    checked = ("within the check" if convergence < SIM_CONVERGENCE else
+               "NOT within the check: lower simulate.dt" + (" or use simulate.integrator: rk4" if a["integrator"] == "euler" else ""))
+    return [
+        ("h", "Execution under rigid-body dynamics"),
+        ("p", f"Stage simulate executes the control stage's {a['reading']} reading on the arm's rigid-body model (the "
+              f"URDF's inertias and gravity, the {_effort_source(sim)} effort limits): MIC by computed torque, "
+              "τ = M(q) u + h(q, q̇) (the paper's reading, which makes the arm the double integrator the LQT was "
+              "designed on), MIC as an impedance, "
+              "τ = g(q) + M̄ u (beyond the paper), and a constant-gain PD of MIC's mean stiffness and damping. "
+              f"Evaluate scores the {controller} controller's motion as the kinematic one. Pushes: "
+              f"{float(spec['push_force']):g} N on the hand for {float(spec['push_duration']):g} s at each push instant, "
+              f"followed for {float(spec['push_window']):g} s, recovered once the hand stays within "
+              f"{1e3 * float(spec['recovery']):g} mm of its unpushed path."),
+        ("p", f"Integrated by {a['integrator']} at simulate.dt = {1e3 * float(a['dt']):g} ms; the convergence check, the "
+              f"executed hand path at half the step, moves by at most {1e3 * convergence:.3g} mm "
+              f"(the check asks < {1e3 * SIM_CONVERGENCE:g} mm): {checked}. The simulated hand path lies at most "
+              f"{gap:.3g} mm from the kinematic one and {model:.3g} mm from the double integrator under the same held law."),
+        ("p", "Each kinematic claim beside its counterpart under dynamics:"),
+        ("table", *dynamic_verdict_table(rows, sim)),
+        ("p", "The simulated controllers side by side:"),
+        ("table", *controllers_table(sim)),
+    ]
+
+
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
     # The figures are drawn by other processes while this one reads the tables, then joins in.
     with _drawing(config, inputs) as drawing:
@@ -408,6 +623,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         maps_table = field_map_table(inputs["train-cdmp"], inputs["learn-hyper"])
         mic_table = control_table(inputs["control"])
         crkr_table = learning_table(inputs["learn-hyper"], config.safety_radius)
+        simulated = dynamics_blocks(inputs["simulate"], own)
+        captioned = captions(inputs["simulate"])
         figures = drawing.result()
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
@@ -431,12 +648,13 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         ("table", *maps_table),
         ("h", "Minimal intervention control, both readings"),
         ("table", *mic_table),
+        *simulated,
         ("h", "What learn-hyper learned"),
         ("table", *crkr_table),
         ("h", "Metrics"),
         ("table", ["metric", "this run", "unit", "paper"], rows),
         ("h", "Figures"),
-        *[("figure", name, CAPTIONS[name], data) for name, data in figures.items()],
+        *[("figure", name, captioned[name], data) for name, data in figures.items()],
     ]
     files = {
         **figures,

@@ -32,6 +32,7 @@ import numpy as np
 
 from pipeline import verdicts
 from pipeline.config import Config
+from pipeline.config.limits import refuse_size, simulation_bound
 from pipeline.core import dynamics, forces, stats
 from pipeline.errors import LamicError
 from pipeline.robots import make_robot
@@ -41,6 +42,10 @@ from pipeline.store import Artifact, Data
 CONTROLLERS = ("computed_torque", "impedance", "pd")
 RECORD = 0.01  # s: how often a push window and the torques are recorded
 CONVERGENCE = 1e-4  # m: halving simulate.dt may move the executed hand path by less (issue 24)
+# A stable loop shrinks a push's deviation: by the window's end it is below this share of its
+# peak. An unstable or undamped loop keeps or grows it; a slow but stable one passes this row and
+# may still fail the recovery row, which asks for simulate.recovery within the window.
+DECAY = 0.5
 
 
 def interpolate(t_from: np.ndarray, values: np.ndarray, t_to: np.ndarray) -> np.ndarray:
@@ -86,6 +91,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     k = t.shape[0]
     control_dt = float(t[1] - t[0])
     start = control.array("reference", (k, 2 * n))[0]
+    # known at validation for synthetic demonstrations; a recording tells its duration only now
+    refuse_size(config.source, simulation_bound, float(t[-1]), spec.push_window, config.control.pushes, spec.dt, n)
     substeps = int(round(control_dt / spec.dt))
     record = max(1, int(round(RECORD / spec.dt)))
 
@@ -176,6 +183,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
             "ratio": stats.median_ratio(high, low), "share": share, "spearman": stats.spearman(response["mean"], variance),
             "recovery_max": float(np.nanmax(response["recovery"])) if np.isfinite(response["recovery"]).any() else float("nan"),
             "unrecovered": int(np.isnan(response["recovery"]).sum()),
+            "growing": int(np.sum(response["gap"][:, -1] >= DECAY * response["peak"])),
             "peak_max": float(response["peak"].max()),
             "task_deviation": float(low.mean()),
             "effort_motion": result["effort_motion"],
@@ -195,7 +203,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         datasets[f"{name}/pushes/recovery"] = Data(np.where(recovered, response["recovery"], spec.push_window - spec.push_duration), "s")
         datasets[f"{name}/pushes/effort"] = Data(result["effort_pushes"], "N^2 m^2 s")
         datasets[f"{name}/pushes/torque_peak"] = Data(result["push_torque_peak"], "N m")
-        units = {"ratio": "1", "share": "1", "spearman": "1", "recovery_max": "s", "unrecovered": "1", "peak_max": "m",
+        units = {"ratio": "1", "share": "1", "spearman": "1", "recovery_max": "s", "unrecovered": "1", "growing": "1", "peak_max": "m",
                  "task_deviation": "m", "effort_motion": "N^2 m^2 s", "effort_pushes": "N^2 m^2 s", "saturation_share": "1"}
         metrics.update({f"sim_{name}_{key}": [summary[key], units[key]] for key in units})
         if name == spec.controller:
@@ -252,7 +260,10 @@ def push_rows(controller: str, summary: dict, pairs: int, pushes: int, after: fl
         verdicts.judge(f"under dynamics ({controller}): deviation grows with the demonstrations' variance",
                        "Spearman of the hand's deviation against the Cartesian variance along the push",
                        summary["spearman"], ">=", verdicts.MIC_SPEARMAN, pushes, min_n=verdicts.MIC_MIN_PUSHES),
-        verdicts.judge(f"under dynamics ({controller}): the closed loop is stable, every push recovers within the window",
+        verdicts.judge(f"under dynamics ({controller}): the closed loop is stable, every push's deviation decays",
+                       f"pushes whose deviation at the window's end is not below {DECAY:g} of its peak",
+                       summary["growing"], "==", 0, pushes),
+        verdicts.judge(f"under dynamics ({controller}): every push recovers within the window",
                        f"pushes not back within simulate.recovery of the unpushed path {after:g} s after they end",
                        summary["unrecovered"], "==", 0, pushes),
     ]
@@ -264,7 +275,7 @@ def effort_rows(mic_summary: dict, pd: dict, controller: str, count: int) -> lis
     (smallest-variance) directions. Each row says which is better; neither is the paper's claim."""
     return [
         verdicts.judge(f"minimal intervention as effort: {controller} spends less torque than the constant-gain PD",
-                       "effort ratio MIC / PD, integral of ||tau - g(q)||^2 dt over the unpushed motion",
+                       "effort ratio MIC / PD, the integral over the unpushed motion of the squared norm of tau - g(q)",
                        mic_summary["effort_motion"] / pd["effort_motion"], "<", 1.0, 1),
         verdicts.judge(f"minimal intervention as effort: {controller} spends less torque against pushes than the PD",
                        "ratio MIC / PD of the mean effort over the push windows",
