@@ -13,15 +13,15 @@ import json
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from pipeline import verdicts  # noqa: E402
-from pipeline.report import drawing, dynamics  # noqa: E402
+from pipeline.report import dynamics  # noqa: E402
 from pipeline.stages.arm import report as report_arm  # noqa: E402
 from tests import test_arm  # noqa: E402
+from tests.test_report_speed_invariants import _both_ways  # noqa: E402  the same fast-against-exact check
 
 icub_run = test_arm.icub_run  # test_arm's fixture: the shipped iCub config run at a test's size
 
@@ -32,25 +32,6 @@ T, W, P = 60, 51, 6
 
 def _pixels(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
-
-
-def _both_ways(monkeypatch, function, *args) -> tuple[bytes, bytes]:
-    """(fast, exact), each axes and title placed alike (as tests/test_report_speed_invariants.py)."""
-    placed = []
-    close = plt.close
-
-    def recording_close(fig):
-        placed.append([(tuple(ax.get_position().bounds), ax.title.get_position()) for ax in fig.axes])
-        close(fig)
-
-    monkeypatch.setattr(plt, "close", recording_close)
-    fast = function(*args)
-    monkeypatch.setattr(drawing, "EXACT", True)
-    exact = function(*args)
-    monkeypatch.setattr(drawing, "EXACT", False)
-    monkeypatch.setattr(plt, "close", close)
-    assert placed[0] == placed[1]
-    return fast, exact
 
 
 def _responses(count: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
