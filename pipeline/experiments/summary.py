@@ -235,6 +235,9 @@ def _scene_verdicts(frame: pd.DataFrame) -> list[tuple]:
     n = scenes.counts(frame)
     text = (f"{n['ran']} scene x seed cases ran; {n['feasible']} are feasible (some (γ, β) of learn-hyper's grid keeps the "
             f"hand's safety radius on the scene), {n['infeasible']} infeasible, left out of the shares.")
+    if n.get("links_infeasible"):
+        text += (f" The link row is infeasible in {n['links_infeasible']} of the feasible cases (an obstacle meets the arm "
+                 "resting at its goal posture at the end, where every rollout ends), left out of its share.")
     if "wins" in n:
         text += (f" CrKR against the grid optimum fixed, by the held-out needy safe share: {n['wins']} wins, "
                  f"{n['ties']} ties, {n['losses']} losses.")
