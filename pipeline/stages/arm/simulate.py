@@ -132,9 +132,7 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     }
     results: dict[str, dict] = {}
     nominal = None
-    for name in CONTROLLERS:
-        if name == "pd" and nominal is None:
-            break
+    for name in CONTROLLERS:  # computed torque first: its unpushed motion is the PD's nominal one
         gain, feedforward, model_based, fixed_mass = laws(control, model, n, nominal)[name]
         free = checked(simulate(gain, feedforward, model_based, fixed_mass, q0=start[:n], qd0=start[n:], steps=free_steps,
                                 record_every=1), f"{name} controller's unpushed motion")
