@@ -46,7 +46,7 @@ test: $(STAMP)
 # Sandybridge, then Nehalem. A few minutes.
 .PHONY: test-kernel
 KERNEL_TESTS := $(wildcard tests/test_edges_*.py) tests/test_rollout_kernel.py $(wildcard tests/test_contracts_*.py) \
-	$(patsubst %,tests/test_%.py,gmm fusion dmp fields crkr crkr_packed mic metrics landscape equivalence)
+	$(patsubst %,tests/test_%.py,gmm fusion dmp fields crkr crkr_packed mic metrics landscape equivalence dynamics)
 # prints numpy's OpenBLAS kernel after a solve and a product have run on it (nothing if it died)
 BLAS_KERNEL = $(BIN)/python -c 'import numpy, threadpoolctl; a = numpy.random.default_rng(0).random((300, 300)); \
 	numpy.linalg.solve(a @ a.T + numpy.eye(300), a); \
