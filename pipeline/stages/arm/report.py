@@ -566,8 +566,8 @@ def controllers_table(sim: Artifact) -> tuple[list[str], list[list[str]]]:
         "pushes: share of instants where high variance deviates more": lambda c: f"{value(c, 'share'):.3g}",
         "pushes: Spearman of deviation against the variance along the push": lambda c: f"{value(c, 'spearman'):.3g}",
         "pushes not recovered within the window": lambda c: f"{int(value(c, 'unrecovered'))} of {pushes}",
-        "slowest recovery among the recovered, after the push ends (s)":
-            lambda c: f"{value(c, 'recovery_max'):.3g}" if np.isfinite(value(c, "recovery_max")) else "— (none recovered)",
+        "slowest recovery after the push ends, an unrecovered push counted at the window's end (s)":
+            lambda c: f"{value(c, 'recovery_max'):.3g}",
         "largest peak deviation (mm)": lambda c: f"{1e3 * value(c, 'peak_max'):.3g}",
         "share of joint-steps at an effort limit": lambda c: f"{100 * value(c, 'saturation_share'):.3g} %",
     }

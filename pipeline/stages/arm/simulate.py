@@ -179,7 +179,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         share, pairs = stats.paired_share(high, low)
         summary = {
             "ratio": stats.median_ratio(high, low), "share": share, "spearman": stats.spearman(response["mean"], variance),
-            "recovery_max": float(np.nanmax(response["recovery"])) if np.isfinite(response["recovery"]).any() else float("nan"),
+            # an unrecovered push counts as the window's end (censored there), so the slowest is always defined
+            "recovery_max": float(np.nan_to_num(response["recovery"], nan=spec.push_window - spec.push_duration).max()),
             "unrecovered": int(np.isnan(response["recovery"]).sum()),
             "growing": int(np.sum(response["gap"][:, -1] >= DECAY * response["peak"])),
             "peak_max": float(response["peak"].max()),
