@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from conftest import REPO, lamic, run_shipped
 
-from pipeline.core import fields, rollout_kernel
+from pipeline.core import cdmp
+from pipeline.stages.arm import rollout_evaluator, train_cdmp
 
 pytestmark = pytest.mark.gate
 
@@ -44,11 +46,17 @@ def test_the_arm_under_an_unseen_seed_passes(tmp_path):
 
 
 def test_a_flipped_fajen_steering_sense_fails(tmp_path, monkeypatch):
-    original = fields.fajen
-    monkeypatch.setattr(fields, "fajen", lambda *args, **kwargs: -original(*args, **kwargs))
-    # the compiled rollout has its own field, linear in gamma: a negative gamma flips its sense
-    compiled = rollout_kernel.Rollouts.__call__
-    monkeypatch.setattr(rollout_kernel.Rollouts, "__call__", lambda self, o, gamma, beta: compiled(self, o, -gamma, beta))
+    # Every arm rollout under the Fajen field (train-cdmp's reference path, learn-hyper's compiled
+    # one) is a function of core.cdmp.scene_rollouts, linear in gamma: a negative gamma flips the
+    # field's sense in both. Planted where the stages took the name.
+    original = cdmp.scene_rollouts
+
+    def flipped(*args, **kwargs):
+        rollouts = original(*args, **kwargs)
+        return lambda centres, rates, radii, gamma, beta: rollouts(centres, rates, radii, -np.asarray(gamma), beta)
+
+    for stage in (train_cdmp, rollout_evaluator):
+        monkeypatch.setattr(stage, "scene_rollouts", flipped)
     assert _gated_failures(_compare(_arm(tmp_path), "icub_transport"), "icub_transport")
 
 
