@@ -180,6 +180,18 @@ reproduce-scenes: $(STAMP)
 	done
 	@echo "reports written: $(foreach r,$(SCENE_CONFIGS),reports/$(r)/report.html) $(foreach s,$(SCENE_SWEEPS),reports/$(s)/summary.html)"
 
+# Table 1 over the LASA handwriting benchmark (issue 25): the shipped configs/lasa.yaml (Sshape, its
+# report in reports/lasa/), then the sweep of it over the 30 shapes x 3 obstacle positions up to
+# evaluate (configs/sweeps/lasa.yaml, named lasa_shapes: runs/lasa/ is the shipped run's), whose
+# summary counts where the claims hold ("Table 1 over the LASA shapes") and draws every shape:
+# reports/lasa_shapes/summary.html, summary.csv, verdicts.json and fig_lasa_shapes.png. Not part
+# of `make reproduce`. 1-2 minutes on 2 cores from an empty folder; a second call computes nothing.
+.PHONY: reproduce-lasa
+reproduce-lasa: $(STAMP)
+	$(LAMIC) run -c configs/lasa.yaml $(Q)
+	$(LAMIC) sweep configs/sweeps/lasa.yaml $(Q) $(if $(SCHEDULER),--scheduler $(SCHEDULER),)
+	@echo "reports written: reports/lasa/report.html reports/lasa_shapes/summary.html reports/lasa_shapes/fig_lasa_shapes.png"
+
 clean:
 	@if [ -x $(LAMIC) ]; then $(LAMIC) clean --all; \
 	else find runs reports -mindepth 1 -maxdepth 1 -type d -name '[A-Za-z0-9]*' ! -path reports/baseline -exec rm -rf {} + 2>/dev/null; true; fi

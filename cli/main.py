@@ -121,7 +121,8 @@ def _stage_command(name: str):
 
 
 FROM_HELP = (
-    "Arm only. Import recorded demonstrations (CSV or demos.h5) instead of the config's: the same as "
+    "Import recorded demonstrations (CSV or demos.h5; the arm's in its joints, the toy's in x, y(, z) in m) "
+    "instead of the config's: the same as "
     "--set demos.kind=file --set demos.path=FILE (but FILE is relative to the working folder, where "
     "demos.path is relative to the config's), which keeps the config's demos.dt and demos.margin. --from "
     "applies first, then each --set in order; a --set of demos, demos.kind or demos.path would undo "

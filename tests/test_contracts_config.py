@@ -30,6 +30,8 @@ BASES = {
     "arm": (ARM, []),
     "arm-file": (ARM, ["demos={kind: file, path: d.csv}"]),
     "arm-khatib": (ARM, ["train_cdmp.fields={khatib: {eta: 0.1, rho0: 0.1}}"]),
+    "toy-file": (TOY, ["demos={kind: file, path: d.csv}"]),
+    "toy-lasa": (TOY, ["demos={kind: lasa, shape: Sshape}", "obstacle={safety_radius: 0.05}"]),
 }
 TINY = 5e-324  # the smallest positive float
 BELOW0 = -5e-324
@@ -95,6 +97,17 @@ BOUNDS = [
     ("toy", "train_cdmp.divergence_margin", repr(TINY), "0", f"train_cdmp.divergence_margin: {GT} 0"),
     ("toy", "evaluate.n_samples", "3", "2", f"evaluate.n_samples: {GE} 3"),
     ("toy", "evaluate.n_samples", "100000", "100001", f"evaluate.n_samples: {LE} 100000"),
+    ("toy", "train_cdmp.gmm.components", "1", "0", f"train_cdmp.gmm.components: {GE} 1"),
+    ("toy", "train_cdmp.gmm.components", "100", "101", f"train_cdmp.gmm.components: {LE} 100"),
+    ("toy", "train_cdmp.gmm.max_iter", "1", "0", f"train_cdmp.gmm.max_iter: {GE} 1"),
+    ("toy", "train_cdmp.gmm.max_iter", "100000", "100001", f"train_cdmp.gmm.max_iter: {LE} 100000"),
+    ("toy", "train_cdmp.gmm.tol", repr(TINY), "0", f"train_cdmp.gmm.tol: {GT} 0"),
+    ("toy", "train_cdmp.gmm.reg_covar", repr(TINY), "0", f"train_cdmp.gmm.reg_covar: {GT} 0"),
+    ("toy-file", "demos.dt", repr(TINY), "0", f"demos.dt: {GT} 0"),
+    ("toy-file", "demos.margin", "0", repr(BELOW0), f"demos.margin: {GE} 0"),
+    ("toy-lasa", "demos.dt", None, "0", f"demos.dt: {GT} 0"),
+    ("toy-lasa", "obstacle.at", "0", repr(BELOW0), f"obstacle.at: {GE} 0"),
+    ("toy-lasa", "obstacle.at", "1", repr(math.nextafter(1.0, 2.0)), f"obstacle.at: {LE} 1"),
     ("toy", "report.dpi", "50", "49", f"report.dpi: {GE} 50"),
     ("toy", "report.dpi", "600", "601", f"report.dpi: {LE} 600"),
     ("toy", "report.setups", "[" + ", ".join(f"s{i}.yaml" for i in range(20)) + "]",
@@ -237,7 +250,8 @@ def _constrained(model: type[BaseModel], prefix: str):
 
 
 def test_every_bounded_field_of_the_models_has_a_boundary_case_here():
-    covered = {(base.replace("-khatib", ""), key) for base, key, *_ in BOUNDS}
+    # the toy's demos of every kind, and its obstacle on the path, are the toy's keys
+    covered = {(base.replace("-khatib", "").replace("toy-file", "toy").replace("toy-lasa", "toy"), key) for base, key, *_ in BOUNDS}
     wanted = {("toy", k) for k in _constrained(ToyConfig, "")}
     arm = set(_constrained(ArmConfig, ""))
     wanted |= {("arm", k) for k in arm if not k.startswith("demos.")}

@@ -41,14 +41,14 @@ def test_seed_list_refuses_what_is_no_seed_list(text, message):
         baseline.seed_list(text)
 
 
-def test_from_overrides_set_the_file_and_refuse_a_conflicting_set_or_the_toy(tmp_path):
+def test_from_overrides_set_the_file_and_refuse_a_conflicting_set(tmp_path):
     arm, toy = REPO / "configs" / "icub_transport.yaml", REPO / "configs" / "toy.yaml"
     demos = tmp_path / "demos.csv"
-    assert imports.from_overrides(arm, demos, ["demos.dt=0.01"]) == ["demos.kind=file", f"demos.path={json.dumps(str(demos.resolve()))}"]
+    expected = ["demos.kind=file", f"demos.path={json.dumps(str(demos.resolve()))}"]
+    assert imports.from_overrides(arm, demos, ["demos.dt=0.01"]) == expected
     with pytest.raises(LamicError, match=r"^--set 'demos.path=x' conflicts with --from .*demos.csv: --from sets demos.kind=file"):
         imports.from_overrides(arm, demos, ["demos.path=x"])
-    with pytest.raises(LamicError, match=rf"^--from {demos}: {toy} is the toy example, whose one demonstration is synthetic"):
-        imports.from_overrides(toy, demos, [])
+    assert imports.from_overrides(toy, demos, []) == expected  # the toy takes recorded 2-D demonstrations too (issue 25)
 
 
 def test_drop_import_forgets_a_recorded_import_under_the_lock(tmp_path):

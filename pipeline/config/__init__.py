@@ -90,7 +90,19 @@ from pipeline.config.sections import (
     Section,
     Seed,
 )
-from pipeline.config.toy import Evaluate, PointRobot, ToyConfig, ToyDemos, ToyReport, ToyScan, TrainCdmp
+from pipeline.config.toy import (
+    LASA_SHAPES,
+    Evaluate,
+    LasaDemos,
+    PointRobot,
+    ToyConfig,
+    ToyDemos,
+    ToyGmm,
+    ToyObstacle,
+    ToyReport,
+    ToyScan,
+    TrainCdmp,
+)
 from pipeline.config.yaml_loader import MERGE_TAG, parse_yaml, read_config
 
 __all__ = [
@@ -105,7 +117,8 @@ __all__ = [
     "Coordinate", "DmpSection", "Duration", "Experiment", "FajenField", "Fields", "KhatibField", "Length", "Margin",
     "Name", "NonNegative", "Obstacle", "PathText", "Point", "Positive", "ReportSection", "RunSection", "Section", "Seed",
     # toy
-    "Evaluate", "PointRobot", "ToyConfig", "ToyDemos", "ToyReport", "ToyScan", "TrainCdmp",
+    "LASA_SHAPES", "Evaluate", "LasaDemos", "PointRobot", "ToyConfig", "ToyDemos", "ToyGmm", "ToyObstacle", "ToyReport",
+    "ToyScan", "TrainCdmp",
     # arm
     "ICUB_RIGHT_ARM", "ArmConfig", "ArmEvaluate", "ArmReport", "ArmTrainCdmp", "Control", "FileDemos", "Fit",
     "FullReading", "Fuse", "JointVector", "LearnHyper", "PositionReading", "SyntheticDemos", "UrdfRobot",

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from pipeline.config.arm import ArmConfig, FileDemos, SyntheticDemos
 from pipeline.config.limits import MAX_DEPTH, MAX_ECHO, clip, echo
-from pipeline.config.toy import ToyConfig
+from pipeline.config.toy import LasaDemos, ToyConfig, ToyDemos, lasa_shape_refusal
 from pipeline.config.yaml_loader import parse_yaml, read_config
 from pipeline.errors import LamicError
 
@@ -22,7 +22,7 @@ MODELS = {"point": ToyConfig, "urdf": ArmConfig}
 # Sections whose ``kind`` chooses their model: an override that switches the kind drops the keys
 # the new kind does not have (`--set demos.kind=file --set demos.path=F` on a synthetic config),
 # keeping those both kinds share (dt, margin) and those set by an override.
-KINDS = {"demos": {"synthetic": SyntheticDemos, "file": FileDemos}}
+KINDS = {"demos": {"synthetic": SyntheticDemos, "file": FileDemos, "toy": ToyDemos, "lasa": LasaDemos}}
 
 
 def apply_overrides(raw: dict, overrides: list[str], source: str) -> dict:
@@ -72,11 +72,15 @@ def _key(part: Any) -> str:
     return clip(part if isinstance(part, str) else echo(part), MAX_ECHO // 2)
 
 
-def _describe(err: ValidationError, source: str) -> str:
-    """The first of pydantic's errors as one line, every key and value in it cut to MAX_ECHO."""
+def _describe(err: ValidationError, source: str, model=None) -> str:
+    """The first of pydantic's errors as one line, every key and value in it cut to MAX_ECHO. In the
+    sections ``model.UNTAGGED`` names, the kind pydantic puts in the key path is left out."""
     errors = err.errors()
     first = errors[0]
-    loc = clip(".".join(_key(p) for p in first["loc"]))
+    parts = list(first["loc"])
+    if len(parts) > 1 and parts[0] in getattr(model, "UNTAGGED", ()) and parts[1] in KINDS.get(parts[0], {}):
+        del parts[1]
+    loc = clip(".".join(_key(p) for p in parts))
     message = clip(first["msg"].removeprefix("Value error, "), 2 * MAX_ECHO)
     value = first.get("input")
     got = "" if first["type"] == "missing" or isinstance(value, dict) else f" (got {echo(value)})"
@@ -105,11 +109,16 @@ def load_config(path: str | Path, overrides: list[str] | None = None) -> Config:
         raise LamicError(f"{path}: robot.kind: expected one of {', '.join(map(repr, MODELS))} (got {echo(kind)})")
     if "obstacle" not in raw and "obstacles" not in raw:  # where pydantic would name it, after robot
         raise LamicError(f"{path}: obstacle: Field required (one obstacle; or obstacles, a list of them)")
+    demos = raw.get("demos")
+    if kind == "point" and isinstance(demos, dict) and demos.get("kind") == "lasa" and "shape" in demos:
+        refusal = lasa_shape_refusal(demos["shape"])  # every valid name, which pydantic's message would cut
+        if refusal:
+            raise LamicError(f"{path}: {refusal}")
     _resolve_paths(raw, path.parent)
     try:
         config = MODELS[kind].model_validate(raw)
     except ValidationError as err:
-        raise LamicError(_describe(err, str(path))) from None
+        raise LamicError(_describe(err, str(path), MODELS[kind])) from None
     config._source = str(path)
     config._overrides = tuple(overrides or [])
     return config

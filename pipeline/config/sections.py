@@ -173,7 +173,7 @@ def scene_checks(obstacles: list[Obstacle], key: str, dim: int, duration: float,
             # obstacle's: an obstacle's size is its radius
             raise ValueError(f"{name}.safety_radius: {obstacle.safety_radius:g} m differs from {obstacle_key(key, 0)}'s"
                              f" {obstacles[0].safety_radius:g} m; a scene keeps one safety radius (give sizes as radius)")
-        if obstacle.dim != dim:
+        if obstacle.dim is not None and obstacle.dim != dim:  # None: on the demonstrated path (config.toy.ToyObstacle)
             given = "position" if obstacle.position is not None else "path"
             raise ValueError(f"{name}.{given} needs {dim} coordinates{why}, got {obstacle.dim}")
         if not obstacle.covers(duration):

@@ -96,3 +96,66 @@ def check_batch(centres, rates, radii, gamma, beta, samples: int) -> None:
             f"need centres and rates (B, Tc, M, 3) with Tc in (1, {samples}), radii (B, M), gamma and beta (B,); got centres "
             f"{shape}, rates {np.shape(rates)}, radii {np.shape(radii)}, gamma {np.shape(gamma)}, beta {np.shape(beta)}"
         )
+
+
+def path_size(x: np.ndarray) -> float:
+    """The size of a path x (K, d), m: the largest side of its bounding box (1 m for the toy's
+    path from (0, 0) to (1, 0) with its 5 cm bump)."""
+    x = np.asarray(x, dtype=float)
+    return float((x.max(axis=0) - x.min(axis=0)).max())
+
+
+def point_on_path(x: np.ndarray, at: float, offset: float = 0.0) -> tuple[np.ndarray, np.ndarray, float]:
+    """The point at fraction ``at`` of a polyline's arc length, moved ``offset`` along its left
+    normal there.
+
+    The polyline is x (K, d), its samples joined by straight segments (repeated samples are
+    skipped). The foot is the point at arc length ``at`` times the whole length, on the segment that
+    holds it (the later one at a sample); the left normal is that segment's direction turned by
+    +pi/2, so a positive offset lies to the left of the motion. In 3-D a path has no one left
+    normal, and ``offset`` must be 0.
+
+    Parameters
+    ----------
+    x : ndarray, shape (K, d), m
+    at : float
+        In [0, 1].
+    offset : float
+        m.
+
+    Returns
+    -------
+    point : ndarray, shape (d,)
+        The foot moved by ``offset``, m.
+    foot : ndarray, shape (d,)
+        m.
+    length : float
+        The polyline's arc length, m.
+
+    Raises
+    ------
+    ValueError
+        A path of no length, ``at`` outside [0, 1], or an offset in 3-D.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[0] < 2:
+        raise ValueError(f"need a path of shape (K >= 2, d), got {x.shape}")
+    if not 0.0 <= at <= 1.0:
+        raise ValueError(f"at must lie in [0, 1], got {at:g}")
+    steps = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    keep = np.concatenate([[True], steps > 0])
+    x, steps = x[keep], steps[steps > 0]
+    if steps.size == 0:
+        raise ValueError("the path has no length: it stands at one point")
+    arc = np.concatenate([[0.0], np.cumsum(steps)])
+    length = float(arc[-1])
+    target = at * length
+    k = int(np.clip(np.searchsorted(arc, target, side="right") - 1, 0, steps.size - 1))
+    direction = (x[k + 1] - x[k]) / steps[k]
+    foot = x[k] + (target - arc[k]) * direction
+    if offset == 0.0:
+        return foot, foot, length
+    if x.shape[1] != 2:
+        raise ValueError("a path in 3-D has no one left normal: an offset needs a 2-D path")
+    normal = np.array([-direction[1], direction[0]])
+    return foot + offset * normal, foot, length

@@ -74,8 +74,8 @@ def drop_import(config_file: Path, sets: list[str], root: Path = Path(".")) -> P
 def from_overrides(config_file: Path, from_: Path, sets: list[str]) -> list[str]:
     """The overrides of `lamic demos --from FILE`: demos.kind=file, then demos.path=FILE (the kind
     switch keeps the config's dt and margin, pipeline.config.KINDS). A --set that replaces what
-    --from sets (demos, demos.kind, demos.path) is a conflict, refused; so is a toy config, whose
-    one demonstration is synthetic."""
+    --from sets (demos, demos.kind, demos.path) is a conflict, refused. The toy takes recorded
+    demonstrations in its point's coordinates x, y(, z), as the arm takes its joints'."""
     for item in sets:
         key = [part.strip() for part in item.partition("=")[0].split(".")]
         if key[0] == "demos" and (len(key) == 1 or key[1] in ("kind", "path")):
@@ -83,8 +83,4 @@ def from_overrides(config_file: Path, from_: Path, sets: list[str]) -> list[str]
                 f"--set {item!r} conflicts with --from {from_}: --from sets demos.kind=file and demos.path; "
                 f"give one or the other (other demos keys, e.g. demos.dt or demos.margin, may be set with --from)"
             )
-    overrides = ["demos.kind=file", f"demos.path={json.dumps(str(from_.resolve()))}"]
-    if load_config(config_file, sets).kind != "arm":
-        raise LamicError(f"--from {from_}: {config_file} is the toy example, whose one demonstration is synthetic "
-                         f"(demos.kind: toy); recorded demonstrations are for the arm")
-    return overrides
+    return ["demos.kind=file", f"demos.path={json.dumps(str(from_.resolve()))}"]

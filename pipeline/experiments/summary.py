@@ -12,7 +12,13 @@ pipeline.report.document) that shows:
   error bars and each variant as a faint dot, one line per combination of the other swept
   parameters (at most MAX_LINES; beyond that, one line averaged over them);
 * for a sweep of exactly two swept numeric parameters with several values each, one figure of
-  heat maps, one panel per varying metric, each cell the mean over seeds, annotated.
+  heat maps, one panel per varying metric, each cell the mean over seeds, annotated;
+* for a sweep over scenes, its verdicts (pipeline.verdicts.scenes); for a sweep over LASA shapes
+  (a ``demos.shape`` column, issue 25), "Table 1 over the LASA shapes": the shares of the cases
+  where each claim holds (pipeline.verdicts.lasa), per shape in how many of its positions, and the
+  small multiples of pipeline.report.lasa, every shape with both avoiding paths, drawn from the
+  variants' demos.h5 and cdmp.h5 (``lasa_panels``) and written beside the page too
+  (fig_lasa_shapes.png). Both also write reports/<sweep>/verdicts.json.
 
 So a sweep's page holds at most (number of swept parameters + 1) figures, however many metrics
 its pipeline writes. Failed variants, and those without metrics, are in the table (with their
@@ -153,26 +159,35 @@ def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None 
     before either is written, and they are published together or not at all."""
     from pipeline.store import Publication
 
-    from pipeline.verdicts import scenes
+    from pipeline.verdicts import lasa, scenes
 
     frame = table(root, variants)
     folder = Path(root) / "reports" / sweep
-    page = html(sweep, frame, focus)
+    shapes = lasa_figure(root, frame) if lasa.is_lasa(frame) else None
+    page = html(sweep, frame, focus, shapes)
     over_scenes = scenes.rows(frame)
     with Publication() as publication:
         publication.file(folder / "summary.csv", frame.to_csv(index=False).encode())
         publication.file(folder / "summary.html", page.encode())
+        verdicts = None
         if over_scenes:  # a sweep over scenes: its verdicts for CI and scripts, as metrics.json has a run's
-            text = json.dumps({"verdicts": [v.to_json() for v in over_scenes], "counts": scenes.counts(frame)}, indent=2)
-            publication.file(folder / "verdicts.json", (text + "\n").encode())
+            verdicts = {"verdicts": [v.to_json() for v in over_scenes], "counts": scenes.counts(frame)}
+        elif lasa.is_lasa(frame):
+            verdicts = lasa.to_json(frame)
+        if verdicts is not None:
+            publication.file(folder / "verdicts.json", (json.dumps(verdicts, indent=2) + "\n").encode())
+        if shapes is not None and shapes[3] is not None:
+            publication.file(folder / shapes[1], shapes[3])
         publication.commit()
     return folder / "summary.csv", folder / "summary.html"
 
 
-def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str:
+def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes: tuple | None = None) -> str:
     """The summary page of a sweep's table; with ``focus``, its figures show those metrics only
-    (the sweep file's ``metrics``), in that order."""
+    (the sweep file's ``metrics``), in that order. ``shapes``: a LASA sweep's small multiples
+    (``lasa_figure``), shown in its section."""
     from pipeline.report.document import html_page
+    from pipeline.verdicts.lasa import SHAPE
 
     params, metrics = parts(frame)
     ok = frame[frame["status"] == OK]
@@ -187,9 +202,9 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str
         ("h", f"Sweep {sweep}", 1),
         ("p", f"{len(frame)} variants: " + ", ".join(f"{counts.get(s, 0)} {s}" for s in (OK, FAILED, NO_METRICS))
          + ". summary.csv beside this page holds the same table with every metric at full precision."),
-        ("h", "Variants", 2),
-        _table_block(frame, params, moving),
     ]
+    blocks += _lasa_verdicts(frame, shapes)  # before the table: a LASA sweep has 90 rows
+    blocks += [("h", "Variants", 2), _table_block(frame, params, moving)]
     blocks += _scene_verdicts(frame)
     if missing:
         blocks.append(("p", "The sweep file names metrics no variant has: " + ", ".join(missing) + "."))
@@ -206,7 +221,12 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None) -> str
     shown = moving[:MAX_PANELS]
     if len(moving) > MAX_PANELS:
         blocks.append(("p", f"Figures show the first {MAX_PANELS} of the {len(moving)} metrics that vary; summary.csv has them all."))
-    for param in swept:
+    drawn = swept
+    if SHAPE in swept:  # 30 names on one axis cannot be read; the section above shows every shape
+        drawn = [p for p in swept if p != SHAPE]
+        blocks.append(("p", f"No figure against {SHAPE}: \"Table 1 over the LASA shapes\" above counts each shape and "
+                       "draws it."))
+    for param in drawn:
         others = [p for p in swept if p != param]
         png, averaged = _against(ok, param, others, shown)
         over = f"seeds and the {averaged} combinations of {', '.join(others)}" if averaged else "seeds"
@@ -242,6 +262,142 @@ def _scene_verdicts(frame: pd.DataFrame) -> list[tuple]:
         text += (f" CrKR against the grid optimum fixed, by the held-out needy safe share: {n['wins']} wins, "
                  f"{n['ties']} ties, {n['losses']} losses.")
     return [("h", "Verdicts over the scenes", 2), ("p", text), ("table", HEADER, [r.row() for r in rows])]
+
+
+# --- Table 1 over the LASA shapes (issue 25) ----------------------------------------------------
+
+LASA_AT = 0.5  # the obstacle position the small multiples show: the shipped config's (configs/lasa.yaml)
+LASA_DPI = 100  # 6 panels of 2.25 in to a row: 1350 px, legible when the page scales it to 1100
+LASA_FIGURE = "fig_lasa_shapes.png"
+
+
+def _lasa_verdicts(frame: pd.DataFrame, shapes: tuple | None) -> list[tuple]:
+    """A LASA sweep's section: the shares (pipeline.verdicts.lasa), per obstacle position, the
+    small multiples, then per shape: where the claims hold, split or part, and the counts; [] for
+    any other sweep."""
+    from pipeline.verdicts import HEADER, lasa
+
+    rows = lasa.rows(frame)
+    if not rows:
+        return []
+    n = lasa.counts(frame)
+    ok = frame[frame["status"] == "ok"]
+    ats = sorted(ok[lasa.AT].dropna().unique()) if lasa.AT in frame.columns else []
+    where = f", the obstacle at {', '.join(_number(float(a)) for a in ats)} of each GMR mean path's arc length" if ats else ""
+    text = (f"{n['ran']} of the {n['variants']} shape x position cases ran ({n['shapes']} shapes{where}). Each share is over "
+            f"the cases where its claim is decided. The paper judges Table 1 on one path, so these shares are statistics of the "
+            f"benchmark, not the paper's claims; each is judged against {lasa.SHARE:g}, the 4-in-5 majority by which a claim "
+            f"holds over seeds (pipeline.verdicts.SEED_SHARE). Of the cases where both are decided, (a) and (b) hold together "
+            f"in {n['a_and_b']}, (a) without (b) in {n['a_only']}, (b) without (a) in {n['b_only']}, neither in {n['neither']}.")
+    shapes_rows = lasa.per_shape(frame)
+    both = lasa.split(shapes_rows, lasa.BOTH)
+
+    def names(items: list[str]) -> str:
+        return ", ".join(items) if items else "none"
+
+    lists = [
+        f"(a) and (b) hold together at every position: {names(both['all'])}.",
+        f"(a) and (b) hold together at some positions but not all (the verdict depends on where the obstacle stands): "
+        f"{names(both['some'])}.",
+        f"(a) holds where (b) fails, at some position: {names(lasa.apart(shapes_rows, 'a_only'))}.",
+        f"(b) holds where (a) fails, at some position: {names(lasa.apart(shapes_rows, 'b_only'))}.",
+        f"Neither claim at any position: {names([e['shape'] for e in shapes_rows if e['combinations']['neither'] == e['positions']])}.",
+    ]
+    for claim in (lasa.A, lasa.B):
+        lists.append(f"{lasa.SHORT[claim]} depends on the position on: {names(lasa.split(shapes_rows, claim)['some'])}.")
+    unsafe = [e["shape"] for e in shapes_rows if e["holding"][lasa.SAFE][0] < e["holding"][lasa.SAFE][1]]
+    lists.append(f"A field enters the safety radius at some position of: {names(unsafe)}.")
+    header = ["shape", "positions", *(lasa.SHORT[claim] for claim, _ in lasa.CLAIMS)]
+    table = [[e["shape"], str(e["positions"]), *(f"{h} of {d}" for h, d in (e["holding"][c] for c, _ in lasa.CLAIMS))]
+             for e in shapes_rows]
+    blocks = [("h", "Table 1 over the LASA shapes", 2), ("p", text), ("table", HEADER, [r.row() for r in rows])]
+    positions = lasa.per_position(frame)
+    if len(positions) > 1:
+        blocks += [("h", "Per obstacle position", 3),
+                   ("p", "In how many of the shapes each claim holds with the obstacle at each position, of those where it is decided."),
+                   ("table", ["obstacle.at", "cases", *(lasa.SHORT[claim] for claim, _ in lasa.CLAIMS)],
+                    [[_number(e["at"]), str(e["cases"]), *(f"{h} of {d}" for h, d in (e["holding"][c] for c, _ in lasa.CLAIMS))]
+                     for e in positions])]
+    if shapes is not None:  # the small multiples, or why there are none
+        blocks.append(shapes if shapes[3] is not None else ("p", shapes[2]))
+    return blocks + [("h", "Per shape", 3), ("list", lists),
+                     ("p", "In how many of each shape's positions each claim holds, of those where it is decided."),
+                     ("table", header, table)]
+
+
+def lasa_figure(root: Path, frame: pd.DataFrame) -> tuple:
+    """The small multiples of a LASA sweep as a page block, ("figure", LASA_FIGURE, caption, png),
+    at the obstacle position nearest LASA_AT; png None (and the caption saying why) when no
+    variant's artifacts could be read."""
+    from pipeline.report.lasa import shapes_figure
+
+    panels, at, missing = lasa_panels(root, frame)
+    where = f"the obstacle at {_number(at)} of each GMR mean path's arc length" if at is not None else "the obstacle as configured"
+    if not panels:
+        return ("figure", LASA_FIGURE, "No small multiples: no variant's demos.h5 and cdmp.h5 could be read"
+                + (f" ({'; '.join(missing)})" if missing else "") + ".", None)
+    caption = (f"Every shape with {where}: its demonstrations (grey), their GMR mean (blue, the DMP's demonstration), the "
+               "obstacle and its safety radius r (dashed), and the paths of the Khatib (red) and Fajen (green) fields; each title "
+               "says whether (a) and (b) hold there, and names a field whose path enters r. Every panel has the same scale.")
+    if missing:
+        caption += " Not drawn: " + "; ".join(missing) + "."
+    return ("figure", LASA_FIGURE, caption, shapes_figure(panels, LASA_DPI, where))
+
+
+def lasa_panels(root: Path, frame: pd.DataFrame, at: float = LASA_AT) -> tuple[list, float | None, list[str]]:
+    """One pipeline.report.lasa.ShapePanel per shape, from the variant at the obstacle position
+    nearest ``at`` (the first of a shape's variants there), read from its artifacts; also that
+    position (None for a sweep without ``obstacle.at``) and the shapes not drawn, with why."""
+    from pipeline.report.lasa import ShapePanel
+    from pipeline.verdicts import lasa
+
+    ok = frame[frame["status"] == "ok"]
+    chosen = None
+    if lasa.AT in ok.columns and ok[lasa.AT].notna().any():
+        positions = ok[lasa.AT].dropna().astype(float)
+        chosen = float(positions.iloc[(positions - at).abs().argmin()])
+        ok = ok[ok[lasa.AT].astype(float) == chosen]
+    panels, missing = [], []
+    for _, row in ok.drop_duplicates(lasa.SHAPE).iterrows():
+        try:
+            arrays = _lasa_arrays(Path(root) / "runs" / row["run"])
+        except LamicError as err:
+            missing.append(f"{row[lasa.SHAPE]} ({err})")
+            continue
+
+        def verdict(claim: str):
+            value = row.get(f"holds: {claim}", math.nan)
+            return None if value is None or not value == value else bool(value)  # NaN: undecided
+
+        breaches = tuple(name for name, claim in zip(("khatib", "fajen"), lasa.SAFE_FIELDS) if verdict(claim) is False)
+        panels.append(ShapePanel(name=str(row[lasa.SHAPE]), **arrays, verdicts={"(a)": verdict(lasa.A), "(b)": verdict(lasa.B)},
+                                 breaches=breaches))
+    return panels, chosen, missing
+
+
+def _lasa_arrays(folder: Path) -> dict:
+    """What a LASA variant's panel draws, from its artifacts (the one place that reads them):
+    demos.h5 ``q`` (M, K, 2) m; cdmp.h5 ``gmr/mean`` (K, 2) m, ``rollouts/<field>/x`` of khatib
+    and fajen, ``scene/positions`` (O, 2) m and ``scene/safety_radius`` m, and the obstacles'
+    radii from its config (0 where not given). A LamicError if one cannot be read."""
+    import numpy as np
+
+    from pipeline.store import Artifact
+
+    demos = Artifact(folder / "demos.h5", "demos")
+    cdmp = Artifact(folder / "cdmp.h5", "train-cdmp")
+    t = demos.array("t", (None,))
+    q = demos.array("q", (None, t.shape[0], 2))
+    names = cdmp.dataset_names()
+    mean = cdmp.array("gmr/mean", (None, 2)) if "gmr/mean" in names else q[0]
+    paths = {name: cdmp.array(f"rollouts/{name}/x", (None, 2)) for name in ("khatib", "fajen") if f"rollouts/{name}/x" in names}
+    positions = cdmp.array("scene/positions", (None, None))[:, :2]
+    config = cdmp.config
+    listed = config.get("obstacles") or [config.get("obstacle") or {}]
+    radii = np.array([float((o or {}).get("radius", 0.0)) for o in listed][: positions.shape[0]]
+                     + [0.0] * max(0, positions.shape[0] - len(listed)))
+    return {"demonstrations": q, "mean": mean, "paths": paths, "obstacles": positions, "radii": radii,
+            "safety": float(cdmp.array("scene/safety_radius", ()))}
 
 
 def _table_block(frame: pd.DataFrame, params: list[str], metrics: list[str]) -> tuple:

@@ -66,12 +66,36 @@ def table1_csv(setups: list[Setup]) -> str:
     return table[["setup", *table.columns[:-1]]].to_csv(index=False, float_format="%.6g")
 
 
+def _demonstrated(setup: dict) -> str:
+    """What was demonstrated, in words: the synthetic path, or LASA's or recorded demonstrations."""
+    if "demos" not in setup:  # the synthetic toy
+        return "a straight minimum-jerk path" if setup["bump"] == 0 else f"a minimum-jerk path with a {setup['bump']:g} m sine bump"
+    count = setup["count"]
+    if setup["demos"] == "lasa":
+        what = (f"{count} LASA demonstrations of {setup['shape']} (scaled by {setup['scale']:.4g} m per mm and "
+                f"{setup['time_scale']:.4g} in time)")
+    else:
+        what = f"{count} recorded demonstration{'s' * (count != 1)} ({setup['path']})"
+    return f"the GMR mean of {what}" if count > 1 else what
+
+
+def figure_title(setup: dict) -> str:
+    """Figure 4's title: the toy example's, or what the demonstrations are."""
+    if "demos" not in setup:
+        return "Toy example: obstacle avoidance with two potential fields"
+    what = f"LASA shape {setup['shape']}" if setup["demos"] == "lasa" else "recorded demonstrations"
+    return f"{what}: obstacle avoidance with two potential fields"
+
+
 def describe(setup: dict) -> str:
     """The demonstration and the obstacle in words, e.g. for a table's caption."""
-    path = "a straight minimum-jerk path" if setup["bump"] == 0 else f"a minimum-jerk path with a {setup['bump']:g} m sine bump"
+    path = _demonstrated(setup)
     point = lambda p: "(" + ", ".join(f"{c:g}" for c in p) + ")"  # noqa: E731
     if "obstacle" in setup:
         where = f"obstacle at {point(setup['obstacle'])}"
+        if "at" in setup:
+            where = f"obstacle at {point(np.round(setup['obstacle'], 4) + 0.0)}, {setup['at']:g} of the way along the path" + (
+                f" and {setup['offset']:g} m to its left" if setup["offset"] else "")
     else:
         def one(o: dict) -> str:
             at = point(o["position"]) if "position" in o else f"on a path of {len(o['path'])} waypoints"
@@ -79,6 +103,12 @@ def describe(setup: dict) -> str:
             moving = f", moving at {point(o['velocity'])} m/s" if o.get("velocity") and any(o["velocity"]) else ""
             return at + size + moving
         where = f"{len(setup['obstacles'])} obstacle(s): " + "; ".join(one(o) for o in setup["obstacles"])
+    if "safety_fraction" in setup:  # a fraction of the demonstrated path's size
+        return (
+            f"{path} from {point(np.round(setup['start'], 4) + 0.0)} to {point(np.round(setup['goal'], 4) + 0.0)} in "
+            f"{setup['duration']:.4g} s; {where}, safety radius {setup['safety_radius']:.3g} m "
+            f"({setup['safety_fraction']:g} of the path's size, {setup['size']:.3g} m)"
+        )
     return (
         f"{path} from {point(setup['start'])} to {point(setup['goal'])} in {setup['duration']:g} s; "
         f"{where}, safety radius {setup['safety_radius']:g} m"
@@ -104,7 +134,7 @@ def safety_sentence(s: Setup) -> str:
     rows = [v for v in s.verdicts if v.statistic.startswith("min_obstacle_distance_")]
     parts = [
         f"{v.statistic.rsplit('_', 1)[1].capitalize()} passes {v.value:.3g} m from the obstacle "
-        f"({'keeps' if v.verdict == HOLDS else 'does not keep'} the {v.threshold:g} m radius)"
+        f"({'keeps' if v.verdict == HOLDS else 'does not keep'} the {v.threshold:.3g} m radius)"
         for v in rows
     ]
     return "; ".join(parts) + "." if parts else ""
@@ -346,7 +376,7 @@ def _draw_scene(ax, obstacles: list[tuple[np.ndarray, float]], safety: float, po
             ax.plot(*centre, "ko", ms=4 if radius else 7, alpha=fade, label=what + (f", r {radius:g} m" if radius else "") if first else None)
             if radius:
                 ax.add_patch(plt.Circle(centre, radius, color="0.3", alpha=0.35 * fade, lw=0))
-            ring = dict(label=f"safety radius {safety:g} m") if first and i == 0 else {}
+            ring = dict(label=f"safety radius {safety:.3g} m") if first and i == 0 else {}
             ax.add_patch(plt.Circle(centre, radius + safety, color="k", fill=False, ls="--", lw=0.8, alpha=fade, **ring))
 
 
@@ -357,17 +387,22 @@ def figure4(
     safety: float,
     dpi: int,
     fields: dict[str, dict] | None = None,
+    demonstrations: np.ndarray | None = None,
+    title: str = "Toy example: obstacle avoidance with two potential fields",
 ) -> bytes:
     """The demonstration, the avoidance paths, start, goal and the obstacles, as PNG bytes.
 
     Parameters
     ----------
     demo : ndarray, shape (K, 2)
+        The DMP's demonstration: the one demonstration, or the GMR mean of ``demonstrations``.
     paths : dict of name -> ndarray, shape (K_r, 2)
     obstacles : list of (centres, radius)
         Each obstacle's centre at S instants, shape (S, 2) m (S = 1 when it stands still), and its
         radius, m. A moving one is drawn at every instant, fading from its start.
     fields : dict of field name -> its parameters (train_cdmp.fields), shown in the legend
+    demonstrations : ndarray, shape (M, K, 2), optional
+        Several demonstrations, drawn thin beside their GMR mean ``demo``.
     """
     fields = fields or {}
 
@@ -380,7 +415,13 @@ def figure4(
         "fajen": dict(color="tab:green", ls="-", label=label("Fajen field", "fajen")),
     }
     fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=dpi)
-    ax.plot(demo[:, 0], demo[:, 1], color="tab:blue", lw=2.5, label="demonstration")
+    if demonstrations is None:
+        ax.plot(demo[:, 0], demo[:, 1], color="tab:blue", lw=2.5, label="demonstration")
+    else:
+        for m, recorded in enumerate(demonstrations):
+            ax.plot(recorded[:, 0], recorded[:, 1], color="tab:blue", lw=0.8, alpha=0.45,
+                    label=f"{len(demonstrations)} demonstrations" if m == 0 else None)
+        ax.plot(demo[:, 0], demo[:, 1], color="tab:blue", lw=2.5, label="their GMR mean (the DMP's demonstration)")
     for name, path in paths.items():
         ax.plot(path[:, 0], path[:, 1], lw=1.8, **styles[name])
 
@@ -392,14 +433,14 @@ def figure4(
     if len(obstacles) == 1 and obstacles[0][0].shape[0] == 1 and obstacles[0][1] == 0:  # the paper's point
         obstacle = obstacles[0][0][0]
         ax.plot(*obstacle, "ko", ms=7, label=f"obstacle {point(obstacle)}")
-        ax.add_patch(plt.Circle(obstacle, safety, color="k", fill=False, ls="--", lw=0.8, label=f"safety radius {safety:g} m"))
+        ax.add_patch(plt.Circle(obstacle, safety, color="k", fill=False, ls="--", lw=0.8, label=f"safety radius {safety:.3g} m"))
     else:
         _draw_scene(ax, obstacles, safety, point)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    ax.set_title("Toy example: obstacle avoidance with two potential fields")
+    ax.set_title(title)
     # below the axes, so that it covers no path whatever the set-up
     fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.16, 1, 1))

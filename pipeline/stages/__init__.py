@@ -25,7 +25,8 @@ TOY = (
         stochastic=False,
         module="toy.train_cdmp",
         reads="demos.h5 and the robot, obstacle and train_cdmp sections",
-        writes="runs/<run>/cdmp.h5: the DMP and one rollout without obstacle and one per field",
+        writes="runs/<run>/cdmp.h5: the DMP and one rollout without obstacle and one per field; with several "
+        "demonstrations their GMR (gmr/*), with LASA or recorded ones the scene placed on its path (scene/*)",
     ),
     Stage(
         name="evaluate",
@@ -45,7 +46,8 @@ TOY = (
         stochastic=False,
         module="toy.scan",
         reads="the robot, obstacle, demos, train_cdmp, evaluate and scan sections",
-        writes="runs/<run>/scan.h5: Table 1's metrics and the claims' ratios over the scan's bumps x durations",
+        writes="runs/<run>/scan.h5: Table 1's metrics and the claims' ratios over the scan's bumps x durations "
+        "(not applicable to LASA or recorded demonstrations)",
     ),
     Stage(
         name="report",

@@ -6,6 +6,9 @@
   finite differences of the positions (demos.check_demos).
 * A demos.h5 (read_h5) gives its datasets t, q and qd.
 
+The toy's point robot reads the same formats with its coordinates x, y(, z) as the joints, in m and
+m/s (``unit="m"``).
+
 The import loses nothing: every label is kept verbatim (``NA``, ``null`` or ``nan`` are labels like
 any other), every cell is read, and whatever cannot be used (a blank label, a cell that is not a
 finite number, a column the format does not have, a dataset of complex numbers or strings) is a
@@ -64,12 +67,13 @@ def _lines(fh, path: Path, count: list[int]):
         yield line
 
 
-def read_csv(path: Path, joints: tuple[str, ...]) -> list[Demo]:
+def read_csv(path: Path, joints: tuple[str, ...], unit: str = "rad") -> list[Demo]:
     """Demonstrations of a CSV file as (label, t, q, qd or None, row of each sample).
 
     Rows are numbered as the file's lines, the header being row 1. Labels are kept verbatim;
     blank lines are skipped (they hold nothing); every other row must have one field per column,
-    a label that is not blank and a finite number in every numeric column.
+    a label that is not blank and a finite number in every numeric column. ``unit``: the joints'
+    (rad; m for the toy's point), which messages name.
     """
     try:
         size = path.stat().st_size
@@ -80,7 +84,7 @@ def read_csv(path: Path, joints: tuple[str, ...]) -> list[Demo]:
     count = [0]
     try:
         with open(path, newline="", encoding="utf-8-sig") as fh:
-            return _parse_csv(csv.reader(_lines(fh, path, count), strict=True), path, joints, count)
+            return _parse_csv(csv.reader(_lines(fh, path, count), strict=True), path, joints, count, unit)
     except UnicodeDecodeError as err:
         raise LamicError(f"{path}: not a readable CSV: not UTF-8 text near row {count[0]} ({err.reason}); save it as UTF-8") from None
     except csv.Error as err:
@@ -93,7 +97,7 @@ def _blank(row: list[str]) -> bool:
     return not row or (len(row) == 1 and not row[0].strip())
 
 
-def _parse_csv(reader, path: Path, joints: tuple[str, ...], count: list[int]) -> list[Demo]:
+def _parse_csv(reader, path: Path, joints: tuple[str, ...], count: list[int], unit: str = "rad") -> list[Demo]:
     end = 0
     header = next(reader, None)
     while header is not None and _blank(header):  # blank lines hold nothing, above the header too
@@ -120,7 +124,7 @@ def _parse_csv(reader, path: Path, joints: tuple[str, ...], count: list[int]) ->
         absent = [c for c, ok in zip(velocities, has_vel) if not ok]
         raise LamicError(f"{path}: velocity columns are all or none; missing {', '.join(absent)}")
     numeric = ["t", *joints, *(velocities if all(has_vel) else [])]
-    units = ["s", *(["rad"] * len(joints)), *(["rad/s"] * len(joints) if all(has_vel) else [])]
+    units = ["s", *([unit] * len(joints)), *([f"{unit}/s"] * len(joints) if all(has_vel) else [])]
     at_label, at_numbers, width = column["demo"], [column[c] for c in numeric], len(header)
 
     starts: list[tuple[str, int]] = []  # (label, index of its first sample)
@@ -216,8 +220,12 @@ def _number(cell: str) -> float:
 
 # --- HDF5 ---------------------------------------------------------------------------------------
 
-_H5_FORMAT = "a demos.h5 holds t (K,) in s, and q and qd (M, K, n) in rad and rad/s"
-_H5_UNITS = {"t": "s", "q": "rad", "qd": "rad/s"}
+def _h5_units(unit: str) -> dict[str, str]:
+    return {"t": "s", "q": unit, "qd": f"{unit}/s"}
+
+
+def _h5_format(unit: str) -> str:
+    return f"a demos.h5 holds t (K,) in s, and q and qd (M, K, n) in {unit} and {unit}/s"
 
 
 def _not_real(dtype) -> str | None:
@@ -250,29 +258,31 @@ def _not_real(dtype) -> str | None:
     return "opaque bytes" if dtype.kind == "V" else f"values of dtype {dtype}"
 
 
-def _h5_values(art: Artifact, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
+def _h5_values(art: Artifact, name: str, shape: tuple[int | None, ...], unit: str = "rad") -> np.ndarray:
     """Dataset ``name`` of an imported demos.h5 as float64, its presence, shape (Artifact.array),
-    dtype and units checked."""
+    dtype and units (``unit`` for q) checked."""
+    units = _h5_units(unit)
     if name not in art.dataset_names():
-        raise LamicError(f"{art.path}: dataset {name!r} is missing; {_H5_FORMAT}")
+        raise LamicError(f"{art.path}: dataset {name!r} is missing; {_h5_format(unit)}")
     values = art.array(name, shape)
     what = _not_real(values.dtype)
     if what:
         raise LamicError(
             f"{art.path}: dataset {name!r} holds {what} (dtype {values.dtype}); expected real numbers, floating point "
-            f"or integer, in {_H5_UNITS[name]}"
+            f"or integer, in {units[name]}"
         )
-    units = art.units(name)
-    if units and units != _H5_UNITS[name]:
-        raise LamicError(f"{art.path}: dataset {name!r} is in {units!r}, expected {_H5_UNITS[name]!r}")
+    given = art.units(name)
+    if given and given != units[name]:
+        raise LamicError(f"{art.path}: dataset {name!r} is in {given!r}, expected {units[name]!r}")
     return values.astype(np.float64)
 
 
-def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
+def read_h5(path: Path, joints: tuple[str, ...], unit: str = "rad") -> list[Demo]:
     """Demonstrations of another run's demos.h5 as (label, t, q, qd, None).
 
     Its datasets must hold real numbers (integers become float64), t of shape (K,), q and qd of
-    shape (M, K, n) with n the joints of ``robot.joints``, in s, rad and rad/s; at least one and at
+    shape (M, K, n) with n the joints of ``robot.joints``, in s, ``unit`` and ``unit``/s (rad, or m
+    for the toy's point); at least one and at
     most MAX_DEMOS demonstrations and MAX_SAMPLES samples in all; finite values; and, when the
     file names its joints, the joints of ``robot.joints`` in the same order.
 
@@ -285,9 +295,9 @@ def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
         # an imported file is the user's, not a stage's output: drop the advice to rerun a stage
         raise LamicError(re.sub(r"; rerun stage demos", "", str(err))) from None
     n = len(joints)
-    t = _h5_values(art, "t", (None,))
+    t = _h5_values(art, "t", (None,), unit)
     k = t.shape[0]
-    q = _h5_values(art, "q", (None, k, n))
+    q = _h5_values(art, "q", (None, k, n), unit)
     m = q.shape[0]
     if m == 0:
         raise LamicError(f"{path}: dataset 'q' holds no demonstrations (shape {q.shape}); expected at least one")
@@ -296,13 +306,14 @@ def read_h5(path: Path, joints: tuple[str, ...]) -> list[Demo]:
             f"{path}: dataset 'q' holds {m} demonstrations of {k} samples; at most {MAX_DEMOS} demonstrations "
             f"and {MAX_SAMPLES} samples in all"
         )
-    qd = _h5_values(art, "qd", (m, k, n))
+    qd = _h5_values(art, "qd", (m, k, n), unit)
+    units = _h5_units(unit)
     for name, array in (("t", t), ("q", q), ("qd", qd)):
         bad = ~np.isfinite(array)
         if bad.any():
             index = tuple(int(i) for i in np.argwhere(bad)[0])
             at = f"sample {index[0]}" if name == "t" else f"demo {index[0]}, sample {index[1]}, joint {joints[index[2]]}"
-            raise LamicError(f"{path}: dataset {name!r} holds {array[index]} at {at}; expected finite numbers in {_H5_UNITS[name]}")
+            raise LamicError(f"{path}: dataset {name!r} holds {array[index]} at {at}; expected finite numbers in {units[name]}")
     names = _json_attr(art, "joint_names")
     if names is not None and names != list(joints):
         raise LamicError(

@@ -4,6 +4,10 @@ figure and report.md / report.html, in reports/<run>/.
 Beside this run's own Table 1 it shows that of every companion set-up (report.setups): the runner
 hands each one's evaluate artifact in as ``inputs["companion:<run name>"]``.
 
+With several demonstrations (LASA's, or a recording's) Figure 4 shows them all beside their GMR
+mean, the DMP's demonstration; the obstacles and the safety radius are those train-cdmp resolved.
+A scan that does not apply (stages.toy.scan) leaves its section out, with one sentence saying why.
+
 runs/<run>/report.h5 records the table, the verdict rows and the sha256 of every file written,
 so a report file edited or deleted afterwards makes the stage stale.
 """
@@ -21,7 +25,8 @@ from pipeline.config import Config
 from pipeline.errors import LamicError
 from pipeline.report import document, toy
 from pipeline.stages.base import COMPANION, StageResult
-from pipeline.stages.shared.scene import scene_of
+from pipeline.stages.shared.scene import resolved_scene
+from pipeline.stages.toy.evaluate import reference_path
 from pipeline.verdicts import HEADER, from_json
 
 
@@ -41,7 +46,9 @@ def read_setup(run: str, evaluated: Artifact) -> toy.Setup:
     )
 
 
-def _scan(config: Config, scan: Artifact) -> tuple[toy.ScanCounts, str, bytes]:
+def _scan(config: Config, scan: Artifact) -> tuple[toy.ScanCounts | None, str, bytes | None]:
+    if not scan.attrs.get("applicable", True):  # LASA or recorded demonstrations: no grid to show
+        return None, str(scan.attrs["reason"]), None
     bumps = scan.array("bumps", (None,))
     durations = scan.array("durations", (None,))
     shape = (bumps.shape[0], durations.shape[0])
@@ -67,20 +74,22 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
     setups = [own, *companions]
 
     counts, scan_text, scan_png = _scan(config, inputs["scan"]) if "scan" in inputs else (None, None, None)
-    safety = config.safety_radius
-    t = demos.array("t", (None,))
-    demo = demos.array("x", (None, t.shape[0], dim))[0]
+    t, demo = reference_path(config, demos, cdmp)
+    every = demos.array("x", (None, demos.array("t", (None,)).shape[0], dim))
+    recorded = every[:, :, :2] if every.shape[0] > 1 else None  # beside their GMR mean
     paths = {}
     for name in names:
         steps = cdmp.array(f"rollouts/{name}/t", (None,)).shape[0]
         paths[name] = cdmp.array(f"rollouts/{name}/x", (steps, dim))
-    scene = scene_of(config, dim=2)
+    scene = resolved_scene(config, cdmp, dim=2)
+    safety = scene.safety
     # a moving obstacle at six instants of the motion; a static one once
     centres = scene.tracks(np.linspace(t[0], t[-1], 6))[0]
     still = [bool((centres[:, m] == centres[0, m]).all()) for m in range(scene.size)]
     obstacles = [(centres[:1, m] if still[m] else centres[:, m], float(scene.radii[m])) for m in range(scene.size)]
     fields = cdmp.config.get("train_cdmp", {}).get("fields", {})
-    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacles, safety, config.report.dpi, fields)
+    figure = toy.figure4(demo[:, :2], {k: v[:, :2] for k, v in paths.items()}, obstacles, safety, config.report.dpi, fields,
+                         demonstrations=recorded, title=toy.figure_title(own.setup))
 
     blocks = [
         ("h", f"lamic report: {config.run.name}", 1),
@@ -104,6 +113,8 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         "table1.md": toy.table1_markdown(setups, scan_text, counts).encode(),
         "fig4_toy.png": figure,
     }
+    if scan_png is None and scan_text:  # the scan does not apply: its section is this sentence
+        blocks.append(("p", scan_text))
     if scan_png is not None:
         blocks += [
             ("h", "The claims over bump and duration"),
@@ -119,7 +130,9 @@ def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, r
         files["fig_scan.png"] = scan_png
     blocks += [
         ("h", "Figure 4"),
-        ("figure", "fig4_toy.png", "Figure 4: the demonstration, both avoidance paths, start, goal and the obstacle.", figure),
+        ("figure", "fig4_toy.png", "Figure 4: " + ("the demonstration" if recorded is None else
+                                                     f"the {recorded.shape[0]} demonstrations and their GMR mean") +
+         ", both avoidance paths, start, goal and the obstacle.", figure),
     ]
     files["report.md"] = document.markdown(blocks).encode()
     files["report.html"] = document.html_page(f"lamic report: {config.run.name}", blocks).encode()

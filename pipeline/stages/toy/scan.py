@@ -15,6 +15,10 @@ Artifact: ``bumps`` (B,) m and ``durations`` (T,) s; ``grids/<metric>_<field>`` 
 rmse (m), procrustes (1) and min_obstacle_distance (m); ``grids/ratio_procrustes`` and
 ``grids/ratio_rmse`` (B, T), the claims' ratios of stages.evaluate; ``valid`` (B, T), 1 where
 every field's rollout succeeded. Invalid cells hold 0 in every grid.
+
+The scan varies the synthetic toy path; LASA and recorded demonstrations have no bump or duration
+to vary. For them the artifact holds no grid, only the attributes ``applicable`` (False) and
+``reason``, and the report leaves the scan's section out, saying why.
 """
 
 from __future__ import annotations
@@ -77,7 +81,17 @@ def _cells(config: Config, bumps: list[float], duration: float) -> list[dict[str
     return out
 
 
+def not_applicable(config: Config) -> str:
+    """Why the scan does not apply to this config's demonstrations (one sentence)."""
+    what = "a LASA shape's human demonstrations" if config.demos.kind == "lasa" else "recorded demonstrations"
+    return (f"The scan judges the claims over the bump and duration of the toy's synthetic path (demos.kind toy); "
+            f"this run learns from {what} (demos.kind {config.demos.kind}), which have neither, so it has no scan.")
+
+
 def run(config: Config, inputs: dict[str, Artifact], rng: np.random.Generator, reports: Path) -> StageResult:
+    if not config.synthetic:
+        reason = not_applicable(config)
+        return StageResult(datasets={}, attrs={"applicable": False, "reason": reason}, summary=f"not applicable: {reason}")
     bumps, durations = list(config.scan.bumps), list(config.scan.durations)
     fields = [name for name, _ in config.train_cdmp.fields.items()]
     keys = [f"{m}_{f}" for m in METRICS for f in fields]
