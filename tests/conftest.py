@@ -17,10 +17,12 @@ from cli.main import app
 
 REPO = Path(__file__).resolve().parents[1]
 LAMIC = [sys.executable, "-m", "cli"]
-# learn-hyper at a test's size, and no companion seed runs: the paper's sizes are for `make reproduce`
+# learn-hyper and simulate's push windows at a test's size, and no companion seed runs: the paper's
+# sizes are for `make reproduce`
 SMALL = [*("--set", "learn_hyper.runs=2"), *("--set", "learn_hyper.initial=5"),
          *("--set", "learn_hyper.trials=10"), *("--set", "learn_hyper.heldout=4"),
-         *("--set", "learn_hyper.landscape=6"), *("--set", "report.seeds=[]")]
+         *("--set", "learn_hyper.landscape=6"), *("--set", "simulate.push_window=0.4"),
+         *("--set", "report.seeds=[]")]
 TOY_CONFIGS = ("toy.yaml", "toy_straight.yaml")  # the shipped toy config names the other as a set-up
 
 
@@ -50,6 +52,12 @@ def run_shipped(root: Path, config: str, *args: str) -> Path:
         os.chdir(cwd)
     assert result.exit_code == 0, result.stderr
     return root
+
+
+@pytest.fixture(scope="session")
+def icub_run(tmp_path_factory):
+    """The shipped iCub config run once at a test's size; the tests that use it only read it."""
+    return run_shipped(tmp_path_factory.mktemp("icub"), "configs/icub_transport.yaml", *SMALL)
 
 
 def wait_for(marker: Path, proc, seconds: float = 60.0) -> None:

@@ -12,15 +12,9 @@ import pytest
 import yaml
 
 from pipeline.core.demos import to_common_grid
-from tests.conftest import REPO, SMALL, lamic, run_shipped
+from tests.conftest import REPO, SMALL, lamic
 
 ICUB = "configs/icub_transport.yaml"
-
-
-@pytest.fixture(scope="module")
-def icub_run(tmp_path_factory):
-    """The shipped iCub config run once; every test of this module reads the result."""
-    return run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)
 
 
 @pytest.fixture

@@ -20,10 +20,7 @@ from PIL import Image  # noqa: E402
 from pipeline import verdicts  # noqa: E402
 from pipeline.report import dynamics  # noqa: E402
 from pipeline.stages.arm import report as report_arm  # noqa: E402
-from tests import test_arm  # noqa: E402
 from tests.test_report_speed_invariants import _both_ways  # noqa: E402  the same fast-against-exact check
-
-icub_run = test_arm.icub_run  # test_arm's fixture: the shipped iCub config run at a test's size
 
 DPI = 40
 FIGURES = ("fig_sim_pushes.png", "fig_sim_torques.png", "fig_sim_paths.png")

@@ -122,7 +122,7 @@ def test_effort_limits_in_the_config_clip_the_torque_and_the_saturation_is_repor
     ("override", "fragment"),
     [
         ("simulate.dt=0.003", "simulate.dt (0.003 s) must divide train_cdmp.dt (0.04 s)"),
-        ("simulate.push_duration=1.5", "simulate.push_duration (1.5 s) must be shorter than simulate.push_window (1 s)"),
+        ("simulate.push_duration=1.5", "simulate.push_duration (1.5 s) must be shorter than simulate.push_window ("),
         ("simulate.effort=[1.0, 2.0]", "simulate.effort needs 7 values (N m), one per robot.joints; got 2"),
         ("simulate.integrator=leapfrog", "simulate.integrator"),
     ],
