@@ -17,12 +17,12 @@ from cli.main import app
 
 REPO = Path(__file__).resolve().parents[1]
 LAMIC = [sys.executable, "-m", "cli"]
-# learn-hyper and simulate's push windows at a test's size, and no companion seed runs: the paper's
-# sizes are for `make reproduce`
+# learn-hyper, simulate's push windows and the report's figures at a test's size, and no companion
+# seed runs: the paper's sizes are for `make reproduce`
 SMALL = [*("--set", "learn_hyper.runs=2"), *("--set", "learn_hyper.initial=5"),
          *("--set", "learn_hyper.trials=10"), *("--set", "learn_hyper.heldout=4"),
          *("--set", "learn_hyper.landscape=6"), *("--set", "simulate.push_window=0.4"),
-         *("--set", "report.seeds=[]")]
+         *("--set", "report.seeds=[]"), *("--set", "report.dpi=50")]
 TOY_CONFIGS = ("toy.yaml", "toy_straight.yaml")  # the shipped toy config names the other as a set-up
 
 
