@@ -35,10 +35,10 @@ h = m c (c the world centre of mass) and Ibar = R I_c R^T + m (|c|^2 1 - c c^T) 
 The compiled functions take the arrays of ``arrays(chain, inertias)`` followed by their own
 arguments (``Dynamics`` wraps them for one chain). The kernel loops over elements, not slices (see
 core.rollout_kernel: slice assignments cost seconds of compile time), and its building blocks are
-inlined (``inline="always"``) into one evaluation of the loop, ``_evaluate``. ``cache=True`` keeps
-the machine code in __pycache__, so the compile (about 10 s for the kernel) happens once per
-machine. numba checks only this file's timestamp for that cache, not rollout_kernel's, whose
-``_placements`` is inlined here: after editing that one, clear this module's cache too.
+inlined (``inline="always"``) into one evaluation of the loop, ``_evaluate``. The machine code is
+cached (pipeline.compiled, keyed on the code of this module and of rollout_kernel, whose
+``_placements`` is inlined here), so the compile (about 10 s for the kernel) happens once per
+machine and code version.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from pipeline.compiled import njit
 
 from pipeline.core.chain import Chain, Inertias
 from pipeline.core.rollout_kernel import _placements
@@ -82,7 +82,7 @@ def arrays(chain: Chain, inertias: Inertias) -> tuple:
 # building blocks, inlined into the public functions and _evaluate; all write into scratch arrays
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _bodies(rot, origin, axes, mass, com, inertia, s, bm, bh, bi):
     """From the placements rot (n, 3, 3), origin (n, 3): each joint's motion subspace into s (n, 6)
     = [w; o x w], and each body's spatial inertia about the world origin into bm (n,) kg,
@@ -114,7 +114,7 @@ def _bodies(rot, origin, axes, mass, com, inertia, s, bm, bh, bi):
                 bi[i, r, k] = value + m * cc if r == k else value
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _crba(parents, columns, s, bm, bh, bi, gravity, cm, ch, ci, mm, g):
     """Mass matrix into mm (n, n) and gravity torque into g (n,), both in q order, by the CRBA
     (Featherstone table 6.2); cm (n,), ch (n, 3), ci (n, 3, 3) get the composite inertias."""
@@ -158,7 +158,7 @@ def _crba(parents, columns, s, bm, bh, bi, gravity, cm, ch, ci, mm, g):
         g[col] = -(w0 * (h1 * g2 - h2 * g1) + w1 * (h2 * g0 - h0 * g2) + w2 * (h0 * g1 - h1 * g0) + m * (l0 * g0 + l1 * g1 + l2 * g2))
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _rnea(parents, columns, s, bm, bh, bi, qd, qdd, gravity, v, a, f, tau):
     """tau (n,) = M qdd + C qd + g in q order by the RNEA (Featherstone table 5.1), gravity as the
     base's acceleration -g; v, a, f (n, 6) get each body's velocity, acceleration and force."""
@@ -206,14 +206,14 @@ def _rnea(parents, columns, s, bm, bh, bi, qd, qdd, gravity, v, a, f, tau):
                 f[p, r] += f[i, r]
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _hand(rot, origin, tip_joint, tip_offset, x):
     """The hand point into x (3,), m, world frame (as core.chain._point, without the Jacobian)."""
     for r in range(3):
         x[r] = origin[tip_joint, r] + (rot[tip_joint, r, 0] * tip_offset[0] + rot[tip_joint, r, 1] * tip_offset[1] + rot[tip_joint, r, 2] * tip_offset[2])
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _force_torque(parents, columns, s, tip_joint, x, force, out):
     """J^T f into out (n,), q order: the torques of a pure force f (3,) N at the hand point x (3,);
     S_i^T [x x f; f] for the hand's ancestors i, 0 for the other joints."""
@@ -228,7 +228,7 @@ def _force_torque(parents, columns, s, tip_joint, x, force, out):
         i = parents[i]
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _solve_spd(mm, rhs, low, out):
     """out (n,) = mm^-1 rhs for a symmetric positive definite mm (n, n) by its Cholesky factor
     (into low, lower triangle). A non-positive pivot gives NaN, not an exception."""
@@ -260,7 +260,7 @@ def _solve_spd(mm, rhs, low, out):
 # one configuration at a time
 
 
-@njit(cache=True)
+@njit(__name__)
 def inverse_dynamics(parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia,
                      q, qd, qdd, gravity, force):  # fmt: skip
     """RNEA: the joint torques that give qdd at (q, qd) under gravity and a force at the hand.
@@ -295,7 +295,7 @@ def inverse_dynamics(parents, rotations, translations, axes, columns, tip_joint,
     return tau
 
 
-@njit(cache=True)
+@njit(__name__)
 def mass_and_gravity(parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia, q, gravity):
     """CRBA: the joint-space mass matrix M(q) (n, n) kg m^2 and the gravity torque g(q) (n,) N m,
     both in q order, at q (n,) rad under gravity (3,) m/s^2."""
@@ -310,7 +310,7 @@ def mass_and_gravity(parents, rotations, translations, axes, columns, tip_joint,
     return mm, g
 
 
-@njit(cache=True)
+@njit(__name__)
 def bias(parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia, q, qd, gravity):
     """h(q, qd) = C(q, qd) qd + g(q) (n,) N m, q order: the RNEA at qdd = 0 and no hand force."""
     n = parents.shape[0]
@@ -318,7 +318,7 @@ def bias(parents, rotations, translations, axes, columns, tip_joint, tip_offset,
                             q, qd, np.zeros(n), gravity, np.zeros(3))  # fmt: skip
 
 
-@njit(cache=True)
+@njit(__name__)
 def forward_dynamics(parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia,
                      q, qd, tau, gravity, force):  # fmt: skip
     """qdd (n,) rad/s^2 = M(q)^-1 (tau + J^T force - h(q, qd)), q order, for torques tau (n,) N m
@@ -341,7 +341,7 @@ def forward_dynamics(parents, rotations, translations, axes, columns, tip_joint,
 # Called, not inlined into _simulate: inlined, a step took 22 % less (Euler 1.65 against 2.13 us,
 # RK4 6.2 against 7.8 us on the iCub arm) but the cold compile 17 s instead of 10.5 s, beyond the
 # test suite's budget, while the simulate stage's 38,000 steps take well under its 1 s either way.
-@njit(cache=True)
+@njit(__name__)
 def _evaluate(parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia,
               q, qd, gain_c, feedforward_c, force, dynamic, model_based, fixed_mass, effort, gravity,
               work, u, tau, clipped, qdd):  # fmt: skip
@@ -392,7 +392,7 @@ def _evaluate(parents, rotations, translations, axes, columns, tip_joint, tip_of
     _solve_spd(mm, push, low, qdd)
 
 
-@njit(cache=True, nogil=True)  # nogil: a caller may run batches on several threads
+@njit(__name__, nogil=True)  # nogil: a caller may run batches on several threads
 def _simulate(
     parents, rotations, translations, axes, columns, tip_joint, tip_offset, mass, com, inertia,
     q0, qd0, gain, feedforward, schedule, force, sim_dt, dynamic, model_based, fixed_mass, effort, gravity,

@@ -11,8 +11,9 @@ One static point obstacle acting at the hand alone runs exactly the operations o
 before scenes and control points (issue 23), so its results are bit for bit the same.
 
 The kernel loops over elements, not array slices: numba compiles each slice assignment into
-seconds of extra compile time. ``cache=True`` keeps the machine code in __pycache__, so the
-compile (a few seconds) happens once per machine. The kinematics and the field are inlined into
+seconds of extra compile time. The machine code is cached (pipeline.compiled, keyed on the code
+of this module and of the modules it bakes in, core.fields' tolerances among them), so the compile
+(a few seconds) happens once per machine and code version. The kinematics and the field are inlined into
 the kernel by numba (``inline="always"``) and the field passes scalars, not scratch arrays: left
 to LLVM, the loops over obstacles and points made the one-point rollout 15 % slower than the
 kernel before scenes, and four points 35 % slower than inlined (measured beside each other);
@@ -25,7 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from pipeline.compiled import njit
 
 from pipeline.core import dmp as dmp_core
 from pipeline.core import scene as scene_core
@@ -39,7 +40,7 @@ OK, STATE_NOT_FINITE, COUPLING_NOT_FINITE = 0, 1, 2
 _REASONS = {STATE_NOT_FINITE: "the state is not finite", COUPLING_NOT_FINITE: "the coupling term is not finite"}
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _placements(parents, rotations, translations, axes, columns, q, rot, origin):
     """Every joint's world rotation into rot (n, 3, 3) and origin into origin (n, 3) m at q (n,)
     rad. See core.chain._placements, the reference."""
@@ -78,7 +79,7 @@ def _placements(parents, rotations, translations, axes, columns, q, rot, origin)
                     rot[i, r, k] = rot[p, r, 0] * local[0, k] + rot[p, r, 1] * local[1, k] + rot[p, r, 2] * local[2, k]
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _point(parents, axes, columns, rot, origin, joint, offset, x, jac):
     """Position into x (3,) m and linear Jacobian into jac (3, n) m/rad of the point ``offset`` (3,)
     in joint ``joint``'s frame, from the placements. See core.chain._point, the reference."""
@@ -100,7 +101,7 @@ def _point(parents, axes, columns, rot, origin, joint, offset, x, jac):
         i = parents[i]
 
 
-@njit(cache=True)
+@njit(__name__)
 def _fk_jacobian(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q, rot, origin, x, jac):
     """FK and linear Jacobian of one configuration q (n,) into x (3,), jac (3, n); rot (n, 3, 3)
     and origin (n, 3) are scratch. See core.chain.fk_jacobian, the reference."""
@@ -108,7 +109,7 @@ def _fk_jacobian(parents, rotations, translations, axes, columns, tip_joint, tip
     _point(parents, axes, columns, rot, origin, tip_joint, tip_offset, x, jac)
 
 
-@njit(cache=True)
+@njit(__name__)
 def fk_jacobian_batch(parents, rotations, translations, axes, columns, tip_joint, tip_offset, q):
     """Compiled FK and Jacobian for a batch: q (B, n) -> x (B, 3) m, jac (B, 3, n) m/rad."""
     batch, n = q.shape
@@ -121,7 +122,7 @@ def fk_jacobian_batch(parents, rotations, translations, axes, columns, tip_joint
     return x, jac
 
 
-@njit(cache=True)
+@njit(__name__)
 def points_fk_jacobian_batch(parents, rotations, translations, axes, columns, joints, offsets, q):
     """Compiled control-point kinematics for a batch: joints (P,), offsets (P, 3) m, q (B, n) ->
     x (B, P, 3) m, jac (B, P, 3, n) m/rad. See core.chain.points_fk_jacobian, the reference."""
@@ -138,7 +139,7 @@ def points_fk_jacobian_batch(parents, rotations, translations, axes, columns, jo
     return x, jac
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _fajen(x0, x1, x2, v0, v1, v2, o0, o1, o2, gamma, beta, cutoff):
     """core.fields.fajen for one 3-D point x, velocity v and obstacle o, as a tuple (3,)."""
     a0, a1, a2 = o0 - x0, o1 - x1, o2 - x2
@@ -164,7 +165,7 @@ def _fajen(x0, x1, x2, v0, v1, v2, o0, o1, o2, gamma, beta, cutoff):
     return gain * (v0 * along - a0 * speed2), gain * (v1 * along - a1 * speed2), gain * (v2 * along - a2 * speed2)
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _fajen_term(x, xd, centres, rates, radii, b, i, m, gamma, beta, falloff, cutoff):
     """Obstacle m's term of core.fields.fajen_scene at one 3-D point (see _fajen_scene), as a
     tuple (3,): fajen of the relative velocity, times the distance factor unless k = 0."""
@@ -182,7 +183,7 @@ def _fajen_term(x, xd, centres, rates, radii, b, i, m, gamma, beta, falloff, cut
     return p0, p1, p2
 
 
-@njit(cache=True, inline="always")
+@njit(__name__, inline="always")
 def _fajen_scene(x, xd, centres, rates, radii, b, i, gamma, beta, falloff, cutoff, out):
     """core.fields.fajen_scene for one 3-D point x, xd (3,) into out (3,), in row b's scene at
     track index i: centres[b, i], rates[b, i] (M, 3), radii[b] (M,). The first obstacle's term is
@@ -193,7 +194,7 @@ def _fajen_scene(x, xd, centres, rates, radii, b, i, gamma, beta, falloff, cutof
         out[0], out[1], out[2] = out[0] + p0, out[1] + p1, out[2] + p2
 
 
-@njit(cache=True)
+@njit(__name__)
 def _damped_pinv(jac, p_x, damping, out):
     """J^T (J J^T + damping^2 I)^-1 p_x for one J (3, n) into out (n,), by a 3 x 3 Cholesky."""
     n = jac.shape[1]
@@ -221,7 +222,7 @@ def _damped_pinv(jac, p_x, damping, out):
         out[j] = jac[0, j] * y0 + jac[1, j] * y1 + jac[2, j] * y2
 
 
-@njit(cache=True, nogil=True)  # nogil: learn-hyper surveys its landscape on a second thread meanwhile
+@njit(__name__, nogil=True)  # nogil: learn-hyper surveys its landscape on a second thread meanwhile
 def _rollouts(
     parents, rotations, translations, axes, columns, point_joints, point_offsets,
     pull, kp, drag, gain, dt, start, start_velocity, half_range, centre, damping,

@@ -34,11 +34,17 @@ MAX_ENTRIES = 1000  # cached file versions before the unused ones are dropped
 def stage_code(module: str, root: Path | None = None) -> dict[str, str]:
     """The code stage module ``pipeline.stages.<module>`` runs: {file relative to the root, e.g.
     "pipeline/core/fields.py": sha256 of its docstring-free syntax tree}, sorted by file."""
+    return module_code(f"{PACKAGE}.stages.{module}", root)
+
+
+def module_code(dotted: str, root: Path | None = None) -> dict[str, str]:
+    """The code lamic module ``dotted`` (e.g. "pipeline.core.rollout_kernel") runs: itself and
+    every lamic module it imports, transitively, as ``stage_code`` gives it."""
     root = ROOT if root is None else root
     cache = _Cache(root / PACKAGE / "__pycache__" / "lamic-code.json")
     seen: dict[str, str] = {}
     looked_up: set[str] = set()  # dotted names already resolved: most imports name a known module
-    todo = [f"{PACKAGE}.stages.{module}"]
+    todo = [dotted]
     while todo:
         name = todo.pop()
         for dotted in _with_packages(name):
