@@ -34,6 +34,8 @@ CLAIMS: tuple[tuple[str, tuple[str, ...]], ...] = (
     (BOTH_MAGNITUDE, (BOTH_MAGNITUDE,)),
     (SAFE, SAFE_FIELDS),
 )
+# A claim holds over the sweep when it holds in at least 80 % of the shape x position cases: the
+# 4-in-5 majority of SEED_SHARE, as the scene sweeps take it.
 SHARE = SEED_SHARE
 # The per-shape table's columns: a short heading per claim of CLAIMS.
 SHORT = {A: "(a)", B: "(b)", A + MAGNITUDE: "(a) at the paper's magnitude", B + MAGNITUDE: "(b) at the paper's magnitude",
