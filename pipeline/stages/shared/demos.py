@@ -186,15 +186,8 @@ def _arm(config: Config, rng: np.random.Generator) -> StageResult:
     t, q, qd, durations = demos_core.to_common_grid(checked, spec.dt)
     x, xd = robot.cartesian(q, qd)
     margin = float(np.min(np.minimum(q - robot.limits.lower, robot.limits.upper - q)))
-    return StageResult(
-        datasets={
-            "t": Data(t, "s"),
-            "q": Data(q, "rad"),
-            "qd": Data(qd, "rad/s"),
-            "x": Data(x, "m"),
-            "xd": Data(xd, "m/s"),
-            "durations": Data(durations, "s"),
-        },
+    return _on_grid(
+        (t, q, qd, x, xd, durations), "rad", [label for label, *_ in labelled], source,
         attrs={
             "source": "synthetic" if isinstance(spec, SyntheticDemos) else str(spec.path),
             "joint_names": json.dumps(list(robot.joint_names)),
@@ -206,6 +199,33 @@ def _arm(config: Config, rng: np.random.Generator) -> StageResult:
             f"(durations {durations.min():.3g}-{durations.max():.3g} s); "
             f"smallest margin to a joint limit {margin:.4f} rad"
         ),
+        spread="the GMMs' covariances (fit) hold only its own spread in time and fit.reg_covar, and so do MIC's "
+               "precisions (control) and the minimal-intervention rows",
+    )
+
+
+def _on_grid(grid: tuple[np.ndarray, ...], unit: str, labels: list[str], source: str, *, attrs: dict, summary: str,
+             spread: str) -> StageResult:
+    """The demos artifact of demonstrations on the common grid: ``grid`` is t (K,), q, qd (M, K, n)
+    in ``unit`` and ``unit``/s, x, xd (M, K, d) in m and m/s, and durations (M,) in s. One
+    demonstration is kept, with a warning that names it and ``spread``, what a spread would have
+    given: nothing varies across demonstrations (the demonstrations' variance is the method's
+    input, paper §3.1), while a single motion still trains a DMP."""
+    t, q, qd, x, xd, durations = grid
+    warnings = []
+    if len(labels) == 1:
+        warnings.append(f"{source}: one demonstration ({labels[0]!r}), so nothing varies across demonstrations: "
+                        f"{spread}; record several for a spread")
+    return StageResult(
+        datasets={
+            "t": Data(t, "s"),
+            "q": Data(q, unit),
+            "qd": Data(qd, f"{unit}/s"),
+            "x": Data(x, "m"),
+            "xd": Data(xd, "m/s"),
+            "durations": Data(durations, "s"),
+        },
+        attrs=attrs, summary=summary, warnings=warnings,
     )
 
 
@@ -255,15 +275,8 @@ def _recorded_toy(config: ToyConfig) -> StageResult:
     checked = check_demos(labelled, robot, margin, source, datasets=is_h5, unit="m")
     check_grid(checked, spec.dt, source)
     t, q, qd, durations = demos_core.to_common_grid(checked, spec.dt)
-    return StageResult(
-        datasets={
-            "t": Data(t, "s"),
-            "q": Data(q, "m"),
-            "qd": Data(qd, "m/s"),
-            "x": Data(q, "m"),
-            "xd": Data(qd, "m/s"),
-            "durations": Data(durations, "s"),
-        },
+    return _on_grid(
+        (t, q, qd, q, qd, durations), "m", [label for label, *_ in labelled], source,
         attrs={
             "source": "lasa" if isinstance(spec, LasaDemos) else str(spec.path),
             "joint_names": json.dumps(list(robot.joint_names)),
@@ -271,6 +284,7 @@ def _recorded_toy(config: ToyConfig) -> StageResult:
             **attrs,
         },
         summary=f"{words}; {t.shape[0]} samples each on the common grid, {t[-1]:.4g} s",
+        spread="the GMR of train-cdmp holds only its own spread in time and its regulariser",
     )
 
 
