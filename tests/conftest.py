@@ -60,6 +60,13 @@ def icub_run(tmp_path_factory):
     return run_shipped(tmp_path_factory.mktemp("icub"), "configs/icub_transport.yaml", *SMALL)
 
 
+@pytest.fixture(scope="module")
+def icub_copy(icub_run, tmp_path_factory):
+    """A copy of ``icub_run`` (its configs, runs and reports, every stage fresh) for one module's tests
+    to change: the arm at a test's size costs one run per session, not one per module."""
+    return Path(shutil.copytree(icub_run, tmp_path_factory.mktemp("icub_copy"), dirs_exist_ok=True))
+
+
 def wait_for(marker: Path, proc, seconds: float = 60.0) -> None:
     """Wait until a subprocess held at a test hook creates ``marker``; fail if it dies or stalls."""
     deadline = time.monotonic() + seconds

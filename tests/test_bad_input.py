@@ -27,8 +27,8 @@ def toy_run(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def arm_run(tmp_path_factory):
-    root = run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)
+def arm_run(icub_copy):
+    root = icub_copy
     # the small learn-hyper size becomes the config's own, so that every stage is fresh
     text = (root / ICUB).read_text()
     for item in SMALL[1::2]:

@@ -12,15 +12,15 @@ import pytest
 from pipeline import verdicts
 from pipeline.config import load_config
 from pipeline.core.mic import double_integrator
-from tests.conftest import REPO, SMALL, lamic, run_shipped
+from tests.conftest import REPO, SMALL, lamic
 
 ICUB = "configs/icub_transport.yaml"
 READINGS = ("full", "position")
 
 
 @pytest.fixture(scope="module")
-def icub_control(tmp_path_factory):
-    return run_shipped(tmp_path_factory.mktemp("control"), ICUB, *SMALL)
+def icub_control(icub_copy):
+    return icub_copy
 
 
 def control_h5(root):

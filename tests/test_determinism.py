@@ -23,6 +23,11 @@ STAGES = {"demos": "demos.h5", "fit": "gmm.h5", "fuse": "fused.h5", "train-cdmp"
 def run_in(folder: Path, *extra: str) -> dict[str, str]:
     """Run the arm config in ``folder``; return each artifact's content hash."""
     run_shipped(folder, ICUB, *SMALL, *extra)
+    return hashes(folder)
+
+
+def hashes(folder: Path) -> dict[str, str]:
+    """Each arm artifact's content hash in a working directory."""
     return {s: Artifact(folder / "runs" / "icub_transport" / f, s).content_hash() for s, f in STAGES.items()}
 
 
@@ -33,10 +38,10 @@ def without_provenance(text: str) -> str:
     return head + rest[rest.index("Made: ") + len("Made: 2026-01-01T00:00:00+00:00"):]
 
 
-def test_the_same_config_twice_gives_identical_metrics_and_datasets(tmp_path):
-    first, second = run_in(tmp_path / "a"), run_in(tmp_path / "b")
+def test_the_same_config_twice_gives_identical_metrics_and_datasets(tmp_path, icub_run):
+    first, second = hashes(icub_run), run_in(tmp_path / "b")  # the session's run is the first
     assert {s: h for s, h in first.items() if s != "report"} == {s: h for s, h in second.items() if s != "report"}
-    reports = [tmp_path / d / "reports" / "icub_transport" for d in ("a", "b")]
+    reports = [icub_run / "reports" / "icub_transport", tmp_path / "b" / "reports" / "icub_transport"]
     assert (reports[0] / "metrics.json").read_bytes() == (reports[1] / "metrics.json").read_bytes()
     figures = sorted(p.name for p in reports[0].iterdir() if p.suffix != ".md" and p.suffix != ".html")
     assert figures and all((reports[0] / f).read_bytes() == (reports[1] / f).read_bytes() for f in figures)
@@ -44,8 +49,9 @@ def test_the_same_config_twice_gives_identical_metrics_and_datasets(tmp_path):
         assert without_provenance((reports[0] / page).read_text()) == without_provenance((reports[1] / page).read_text())
 
 
-def test_a_seed_change_reaches_only_the_stochastic_stages_and_those_downstream(tmp_path, monkeypatch):
-    base = run_in(tmp_path / "a")
+def test_a_seed_change_reaches_only_the_stochastic_stages_and_those_downstream(tmp_path, monkeypatch, icub_run):
+    shutil.copytree(icub_run, tmp_path / "a")
+    base = hashes(tmp_path / "a")
     monkeypatch.chdir(tmp_path / "a")
     status = lamic("status", "--config", ICUB, *SMALL, "--set", "run.seed=1").stdout.splitlines()
     reasons = {line.split()[0]: line.split(None, 2)[1:] for line in status}

@@ -30,8 +30,8 @@ ARM_STAGES = {
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory):
-    return {"toy": run_shipped(tmp_path_factory.mktemp("toy"), TOY), "arm": run_shipped(tmp_path_factory.mktemp("icub"), ICUB, *SMALL)}
+def finished(tmp_path_factory, icub_copy):
+    return {"toy": run_shipped(tmp_path_factory.mktemp("toy"), TOY), "arm": icub_copy}
 
 
 def hold_and_signal(args: list[str], cwd: Path, sig: int) -> tuple[int, str]:

@@ -14,15 +14,15 @@ import pytest
 from pipeline.core import dynamics, forces
 from pipeline.robots import make_robot
 from pipeline.config import load_config
-from tests.conftest import REPO, SMALL, lamic, run_shipped
+from tests.conftest import REPO, SMALL, lamic
 
 ICUB = "configs/icub_transport.yaml"
 
 
 @pytest.fixture(scope="module")
-def arm(tmp_path_factory):
-    """The shipped iCub config run up to evaluate at a test's size."""
-    return run_shipped(tmp_path_factory.mktemp("sim"), ICUB, *SMALL, "--until", "evaluate")
+def arm(icub_copy):
+    """The shipped iCub config run at a test's size."""
+    return icub_copy
 
 
 def _read(root, name: str) -> tuple[dict, dict]:
