@@ -4,10 +4,11 @@
 # wrote, its time) and learn-hyper's progress bar. QUIET=1 (for CI logs) prints only errors.
 #
 # Every stage is a file target runs/<run>/<artifact>.h5 that depends on its config and on the
-# stage before it. Its recipe is `lamic run --until <stage>`: lamic compares content, not times,
-# so it reruns exactly the stale stages up to this one (an edited config reruns only what the
-# edit affects) and skips the rest; the target is then touched. A second `make reproduce` does
-# nothing.
+# stage before it. Its recipe is `lamic run --until <stage> --brief`: lamic compares content, not
+# times, so it reruns exactly the stale stages up to this one (an edited config reruns only what
+# the edit affects) and skips the rest; the target is then touched. --brief lists only what ran
+# and this stage, not the earlier stages the previous recipes listed, so each stage's line appears
+# once. A second `make reproduce` does nothing.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -71,7 +72,7 @@ endef
 
 define stage_rule
 $(3): configs/$(1).yaml $(4) | $(STAMP)
-	$(LAMIC) run --config configs/$(1).yaml --until $(2) $(Q)
+	@$(LAMIC) run --config configs/$(1).yaml --until $(2) --brief $(Q)
 	@touch $(3)
 endef
 

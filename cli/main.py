@@ -67,12 +67,26 @@ QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing 
 StageName = Literal[STAGE_NAMES]  # type: ignore[valid-type]  (the choices typer checks --until and STAGE against)
 
 
-def _printer(quiet: bool, skip: str):
+def _printer(quiet: bool, skip: str, brief: bool = False):
     """The report callback of pipeline.experiments.pipeline_run: prints each event as it comes.
     A stage done is ``[k/N] stage wrote <artifact> (<time>)`` and its summary; a fresh one,
-    ``stage`` and ``skip``; a companion run's lines are indented. Its warnings go to stderr, also
-    when ``quiet``, which prints nothing else."""
+    ``stage`` and ``skip``; a companion run's lines are indented. Its warnings, and a companion run
+    waited for, go to stderr, also when ``quiet``, which prints nothing else.
+
+    ``brief`` (`lamic run --brief`): a fresh stage is listed only if it is the run's last (its
+    --until stage, [N/N]), and a companion run's heading only if one of its stages is listed; so
+    that the Makefile's recipes, one `lamic run --until STAGE` per stage, list each stage once."""
     from pipeline.experiments import pipeline_run as events
+
+    pending: list[str] = []  # a companion run's heading, printed before its first listed stage
+    shown = {"companion": False}  # whether a companion's heading was printed since the run's last heading
+
+    def say(line: str) -> None:
+        for heading in pending:
+            typer.echo(heading)
+            shown["companion"] = True
+        pending.clear()
+        typer.echo(line)
 
     def show(event) -> None:
         indent = "   " * getattr(event, "depth", 0)
@@ -83,19 +97,29 @@ def _printer(quiet: bool, skip: str):
                 return
             step = f"[{event.number}/{event.total}] " if event.number is not None else ""
             if event.out is None:
-                typer.echo(f"{indent}{step}{event.stage:<12} {skip}")
+                if not brief or (event.depth == 0 and event.number == event.total):
+                    say(f"{indent}{step}{event.stage:<12} {skip}")
                 return
-            typer.echo(f"{indent}{step}{event.stage:<12} wrote {event.out} ({event.seconds:.2f} s)")
+            say(f"{indent}{step}{event.stage:<12} wrote {event.out} ({event.seconds:.2f} s)")
             if event.summary:
                 typer.echo(f"{indent}{'':<{len(step) + 12}} {event.summary}")
+        elif isinstance(event, events.Waiting):
+            typer.echo(f"lamic: {event.text}", err=True)
         elif quiet:
             return
         elif isinstance(event, events.CompanionStart):
-            typer.echo(f"{indent}-- companion run {event.run} ({event.k} of {event.n}), read by {event.reader}")
+            heading = f"{indent}-- companion run {event.run} ({event.k} of {event.n}), read by {event.reader}"
+            if not brief:
+                say(heading)
+            else:
+                pending[:] = [heading]  # the previous companion listed nothing: its heading goes
         elif isinstance(event, events.RunResumes):
-            typer.echo(f"{indent}-- run {event.run}")
+            pending.clear()
+            if not brief or shown["companion"]:
+                say(f"{indent}-- run {event.run}")
+            shown["companion"] = False
         elif isinstance(event, events.SeedStart):
-            typer.echo(f"-- {event.run} (seed {event.seed})")
+            say(f"-- {event.run} (seed {event.seed})")
 
     return show
 
@@ -163,6 +187,18 @@ for _name in dict.fromkeys(stage.name for stages in PIPELINES.values() for stage
 UNTIL_HELP = "Stop after STAGE. " + " ".join(f"{LABELS[kind]}: {', '.join(s.name for s in stages)}." for kind, stages in PIPELINES.items())
 
 
+WAIT_HELP = (
+    "How long to wait for a companion run (report.setups, report.seeds) that another lamic process is "
+    "using, in seconds, saying so on stderr; then the run is refused. The run the config names itself "
+    "is refused at once if another lamic process is using it."
+)
+BRIEF_HELP = (
+    "List only the stages that run, and the --until stage: fresh stages before it (and companion runs "
+    "with nothing to do) are not listed, nor the closing line. The Makefile's per-stage recipes use it, "
+    "so that `make reproduce` lists each stage once."
+)
+
+
 @app.command("run")
 @guarded
 def run_command(
@@ -171,6 +207,8 @@ def run_command(
     force: ForceOption = False,
     quiet: QuietOption = False,
     until: Annotated[StageName | None, typer.Option("--until", metavar="STAGE", help=UNTIL_HELP)] = None,
+    wait: Annotated[float, typer.Option("--wait", metavar="SECONDS", min=0, max=86400, help=WAIT_HELP)] = 600.0,
+    brief: Annotated[bool, typer.Option("--brief", help=BRIEF_HELP)] = False,
 ):
     """Run the config's stages in order, skipping those that are fresh, each line numbered [k/N]
     with the time it took; companion runs (report.setups, report.seeds) are run, indented and
@@ -179,9 +217,9 @@ def run_command(
     from pipeline.experiments import pipeline_run
 
     start = time.perf_counter()
-    paths, whole = pipeline_run.run(config, list(set_ or []), force=force, quiet=quiet, until=until,
-                                    report=_printer(quiet, "fresh, skipped"))
-    if not quiet:
+    paths, whole = pipeline_run.run(config, list(set_ or []), force=force, quiet=quiet, until=until, companion_wait=wait,
+                                    report=_printer(quiet, "fresh, skipped", brief))
+    if not quiet and not brief:
         took = f"({time.perf_counter() - start:.1f} s)"
         typer.echo(f"reports in {paths.reports}/ {took}" if whole else f"done up to {until} {took}")
 

@@ -1,9 +1,17 @@
-"""The run lock: one lamic process at a time in a run folder (an flock on runs/<run>/.lock)."""
+"""The run lock: one lamic process at a time in a run folder (an flock on runs/<run>/.lock).
+
+A run the command was named for is refused at once when another lamic process holds it (two
+commands on the same run are a mistake the user should hear of). A companion run (report.setups,
+report.seeds) is shared by design: the runs whose reports show it may run at once, so a command
+waits for it, up to a bound, saying so once (``locked(..., wait=..., waiting=...)``).
+"""
 
 from __future__ import annotations
 
 import fcntl
 import os
+import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -12,9 +20,14 @@ from pipeline.errors import LamicError
 from pipeline.experiments.layout import Paths
 
 
+POLL = 0.1  # s between two tries at a busy lock while waiting for it
+
+
 @contextmanager
-def locked(paths: Paths):
-    """Hold the run folder's lock, or refuse at once if another lamic process holds it.
+def locked(paths: Paths, wait: float | None = None, waiting: Callable[[str], None] | None = None):
+    """Hold the run folder's lock, or refuse at once if another lamic process holds it; with
+    ``wait`` (seconds), wait for it that long first, calling ``waiting`` once with a line that says
+    so, and then refuse.
 
     The lock is an flock on runs/<run>/.lock: the kernel drops it when its holder dies, so a lock
     left by a killed process never blocks a later run. The lock file is opened without following a
@@ -29,7 +42,7 @@ def locked(paths: Paths):
     that the file is still the one under that name, and tries again if not.
     """
     created = [*_missing(paths.runs, paths.root), *_missing(paths.reports, paths.root)]
-    fd = _acquire(paths)
+    fd = _acquire(paths, wait, waiting)
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, str(os.getpid()).encode(), 0)
@@ -49,10 +62,13 @@ def locked(paths: Paths):
             os.close(fd)
 
 
-def _acquire(paths: Paths) -> int:
-    """Open and flock runs/<run>/.lock, creating the folder; the locked descriptor."""
+def _acquire(paths: Paths, wait: float | None = None, waiting: Callable[[str], None] | None = None) -> int:
+    """Open and flock runs/<run>/.lock, creating the folder; the locked descriptor. A busy lock is
+    refused at once, or with ``wait`` tried again every POLL seconds until ``wait`` is over."""
     lock_path = paths.runs / ".lock"
-    for _ in range(100):  # another process may remove an empty run's lock in between (_tidy)
+    deadline = None
+    removed = 0  # times the lock file went away under us (another process's _tidy)
+    while True:
         try:
             paths.runs.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -60,13 +76,28 @@ def _acquire(paths: Paths) -> int:
         try:
             fd = open_lock(lock_path)
         except FileNotFoundError:
+            removed += 1
+            if removed >= 100:
+                break
             continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
             os.close(fd)
-            raise LamicError(f"{paths.runs}: in use by lamic process {holder}; wait for it to finish") from None
+            if wait is None:
+                raise LamicError(f"{paths.runs}: in use by lamic process {holder}; wait for it to finish") from None
+            if deadline is None:
+                deadline = time.monotonic() + wait
+                if waiting is not None:
+                    waiting(f"waiting for {paths.runs} (in use by lamic process {holder}), up to {wait:g} s")
+            if time.monotonic() >= deadline:
+                raise LamicError(
+                    f"{paths.runs}: still in use by lamic process {holder} after waiting {wait:g} s; nothing was "
+                    "changed there; run again once it has finished (lamic run --wait SECONDS waits longer)"
+                ) from None
+            time.sleep(min(POLL, max(deadline - time.monotonic(), 0.0)))
+            continue
         except OSError as err:
             os.close(fd)
             raise LamicError(f"{lock_path}: cannot lock the run: {err.strerror or err}") from None
@@ -76,6 +107,9 @@ def _acquire(paths: Paths) -> int:
             current = None
         if current != os.fstat(fd).st_ino:  # removed (or replaced) before we locked it
             os.close(fd)
+            removed += 1
+            if removed >= 100:
+                break
             continue
         held = os.pread(fd, 64, 0).strip()
         if held and not held.isdigit():

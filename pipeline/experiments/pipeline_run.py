@@ -3,8 +3,13 @@ in order with the companion runs before the stage that reads them (`lamic run`, 
 
 What happens is reported as it happens, as events through the caller's ``report`` callback (the
 CLI prints them): a stage done or found fresh (StageDone), a companion run starting
-(CompanionStart) and the run going on after its companions (RunResumes), a baseline's seed run
-starting (SeedStart). ``again`` is the user's config and overrides (messages.again), for the
+(CompanionStart) and the run going on after its companions (RunResumes), a companion run that
+another lamic process is using, waited for (Waiting), a baseline's seed run starting (SeedStart).
+
+A companion run is shared by design (several runs' reports show toy_straight), so two runs at once
+may both want it: the second waits for it, up to ``companion_wait`` seconds (COMPANION_WAIT by
+default), and then refuses. The run a command is named for is still refused at once when it is
+busy (pipeline.experiments.locks says why). ``again`` is the user's config and overrides (messages.again), for the
 commands a refusal suggests.
 """
 
@@ -59,6 +64,15 @@ class RunResumes:
 
 
 @dataclass(frozen=True)
+class Waiting:
+    """A companion run's lock is held by another lamic process: ``text`` says whose and how long
+    this one waits for it."""
+
+    text: str
+    depth: int = 0
+
+
+@dataclass(frozen=True)
 class SeedStart:
     """`lamic baseline` starts run ``run``, its config under ``seed``."""
 
@@ -66,7 +80,9 @@ class SeedStart:
     seed: int
 
 
-Event = StageDone | CompanionStart | RunResumes | SeedStart
+Event = StageDone | CompanionStart | RunResumes | Waiting | SeedStart
+
+COMPANION_WAIT = 600.0  # s a run waits for a companion run another lamic process is using
 Report = Callable[[Event], None]
 
 
@@ -84,22 +100,27 @@ def run_stage(stage: Stage, config: Config, paths: runner.Paths, again: str, *, 
 
 
 def run_pipeline(config: Config, paths: runner.Paths, again: str, *, force: bool, quiet: bool, report: Report,
-                 until: str | None = None, depth: int = 0) -> None:
+                 until: str | None = None, depth: int = 0, companion_wait: float = COMPANION_WAIT,
+                 wait: float | None = None) -> None:
     """Run a config's stale stages in order (up to ``until``), holding its lock, its companion runs
-    before the stage that reads them."""
+    before the stage that reads them. ``wait``: how long to wait for this run's lock if another
+    process holds it (None: refuse at once); each companion run's is waited for ``companion_wait``."""
     stages = runner.pipeline_for(config)
     if until is not None and until not in stages:
         raise LamicError(f"--until {until}: not a stage of the {config.kind} pipeline; its stages are {', '.join(stages)}")
     names = list(stages)
     total = names.index(until) + 1 if until is not None else len(names)
-    with runner.locked(paths):
+    def waiting(text: str) -> None:
+        report(Waiting(text, depth))
+
+    with runner.locked(paths, wait, waiting):
         for number, stage in enumerate(stages.values(), 1):
             if stage.companion_input is not None:
                 others = runner.companions(config)
                 for k, other in enumerate(others, 1):
                     report(CompanionStart(other.run.name, k, len(others), stage.name, depth))
                     run_pipeline(other, runner.Paths(paths.root, other.run.name), again_text(other.source, other.overrides),
-                                 force=force, quiet=quiet, report=report, depth=depth + 1)
+                                 force=force, quiet=quiet, report=report, depth=depth + 1, wait=companion_wait)
                 if others:
                     report(RunResumes(config.run.name, depth))
             run_stage(stage, config, paths, again, force=force, quiet=quiet, report=report, number=number, total=total, depth=depth)
@@ -108,11 +129,12 @@ def run_pipeline(config: Config, paths: runner.Paths, again: str, *, force: bool
 
 
 def run(config_file: Path, sets: list[str], *, force: bool, quiet: bool, report: Report, until: str | None = None,
-        root: Path = Path(".")) -> tuple[runner.Paths, bool]:
+        root: Path = Path("."), companion_wait: float = COMPANION_WAIT) -> tuple[runner.Paths, bool]:
     """`lamic run`: the config's run (with its recorded import) brought up to date up to
     ``until``. Returns its paths and whether it ran to the end of its pipeline."""
     config, paths = runner.load(config_file, sets, root)
-    run_pipeline(config, paths, again_text(config_file, sets), force=force, quiet=quiet, report=report, until=until)
+    run_pipeline(config, paths, again_text(config_file, sets), force=force, quiet=quiet, report=report, until=until,
+                 companion_wait=companion_wait)
     return paths, until in (None, list(runner.pipeline_for(config))[-1])
 
 
