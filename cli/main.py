@@ -376,16 +376,29 @@ def sweep_command(
         raise typer.Exit(1)
 
 
+WHERE_HELP = (
+    "Only the runs that match EXPR, e.g. \"min_obstacle_distance < 0.05 and learn_hyper.weights == 'reward'\": "
+    "comparisons (< <= > >= == !=) of metrics (as --csv lists them), parameters (as `lamic show RUN` lists "
+    "them: section.key) and the columns run, pipeline, config, overrides, states with numbers, 'strings', "
+    "true, false, null or [lists], joined by and, or, not and parentheses. Parsed, never evaluated as "
+    "Python. A name no run has is refused; a run that lacks a name does not match."
+)
+
+
 @app.command("runs")
 @guarded
 def runs_command(
     csv: Annotated[bool, typer.Option("--csv", help="Print CSV with every metric (pandas.read_csv reads it) instead of a table.")] = False,
+    where: Annotated[str | None, typer.Option("--where", metavar="EXPR", help=WHERE_HELP)] = None,
 ):
     """List every run under runs/ (a sweep's variants as <sweep>/<variant>): its config and
     overrides, the state of its stages and key metrics. Reads runs/ and reports/; writes nothing."""
     from pipeline.experiments import catalog
 
-    frame = catalog.runs(Path("."), every_metric=csv)
+    frame = catalog.runs(Path("."), every_metric=csv, where=where)
+    if where is not None and frame.empty and not csv:
+        typer.echo(f"no run matches --where {where}")
+        return
     typer.echo(frame.to_csv(index=False) if csv else catalog.format_table(frame), nl=not csv)
 
 

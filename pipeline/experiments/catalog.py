@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from pipeline.errors import LamicError
+from pipeline.experiments.query import COLUMNS
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -133,7 +134,7 @@ def metrics(root: Path, run: str) -> tuple[dict[str, float], str]:
 # --- The table of runs ---------------------------------------------------------------------------
 
 
-def runs(root: Path, every_metric: bool = False) -> pd.DataFrame:
+def runs(root: Path, every_metric: bool = False, where: str | None = None) -> pd.DataFrame:
     """One row per run under root/runs (``run_names``), with the columns
 
     * ``run``: its name, ``<sweep>/<variant>`` for a sweep's variant;
@@ -144,32 +145,57 @@ def runs(root: Path, every_metric: bool = False) -> pd.DataFrame:
       not fresh; "?" without config.yaml; "config unreadable: <why>" for one this lamic refuses;
     * the key metrics (KEY_METRICS of both pipelines: NaN where a run has no such metric), and
       with ``every_metric`` every other metric of any run too, sorted by name.
+
+    ``where`` (`lamic runs --where EXPR`) keeps only the runs it matches, over their metrics,
+    parameters (``parameters``) and these columns (pipeline.experiments.query). It is parsed before
+    any run is read, and a name that no run has is refused; the stages' states, the costly part,
+    are computed only for the runs kept (for every run if it reads ``states``).
     """
     import pandas as pd
 
+    from pipeline.experiments.query import Query
+
+    query = Query(where) if where is not None else None
     keys = list(dict.fromkeys(m for names in KEY_METRICS.values() for m in names))
-    rows, others = [], set()
+    rows, others, found = [], set(), []
     for name in run_names(root):
         record = provenance(root, name)
         try:
-            config = run_config(root, name, record)
-            summary = state_summary(states(root, name, config))
+            config, problem = run_config(root, name, record), ""
         except LamicError as err:
-            config, summary = None, f"config unreadable: {err}"
+            config, problem = None, f"config unreadable: {err}"
         values, _ = metrics(root, name)
         others.update(values)
-        rows.append({
+        row = {
             "run": name,
             "pipeline": config.kind if config is not None else UNKNOWN,
             "config": _recorded(record, "config"),
             "overrides": _recorded(record, "overrides"),
-            "states": summary,
+            "states": problem,
             **values,
-        })
+        }
+        rows.append(row)
+        found.append((config, parameters(root, name, config, record)[0] if query is not None else {}))
+
+    def summarize(row: dict, config) -> None:
+        if not row["states"]:
+            row["states"] = state_summary(states(root, row["run"], config))
+
+    if query is not None:
+        if "states" in query.names:
+            for row, (config, _) in zip(rows, found):
+                summarize(row, config)
+        query.check({*COLUMNS, *others, *(key for _, params in found for key in params)})
+        kept = [(row, config) for row, (config, params) in zip(rows, found)
+                if query.matches({**params, **{k: v for k, v in row.items() if k != "states" or v}}, row["run"])]
+    else:
+        kept = [(row, config) for row, (config, _) in zip(rows, found)]
+    for row, config in kept:
+        summarize(row, config)
     columns = ["run", "pipeline", "config", "overrides", "states", *keys]
     if every_metric:
         columns += sorted(others - set(keys))
-    return pd.DataFrame(rows, columns=columns)
+    return pd.DataFrame([row for row, _ in kept], columns=columns)
 
 
 def _recorded(record: dict | None, key: str) -> str:
@@ -263,9 +289,19 @@ def _held(names: list[str], shown: int = 12) -> str:
 
 
 def _parameters(root: Path, run: str, config: Config | None, record: dict | None) -> list[str]:
-    """The ``parameters`` lines of ``show``: the resolved config's sections that the run's
-    pipeline reads (and run), flattened. Without config.yaml, the resolved config the provenance
-    recorded, or else the sections the run's artifacts were computed with."""
+    """The ``parameters`` lines of ``show`` (``parameters``), as ``key = value`` lines."""
+    flat, source = parameters(root, run, config, record)
+    if not flat:
+        return ["parameters", "  none recorded"]
+    width = max(len(k) for k in flat)
+    return [f"parameters ({source})", *(f"  {k:<{width}} = {json.dumps(v)}" for k, v in flat.items())]
+
+
+def parameters(root: Path, run: str, config: Config | None, record: dict | None) -> tuple[dict, str]:
+    """A run's parameters, flattened ({"section.key": value}), and where they come from: the
+    resolved config's sections that the run's pipeline reads (and run). Without config.yaml, the
+    resolved config the provenance recorded, or else the sections the run's artifacts were
+    computed with. `lamic show` lists them and `lamic runs --where` queries them."""
     from pipeline.stages import PIPELINES
 
     if config is not None:
@@ -278,11 +314,7 @@ def _parameters(root: Path, run: str, config: Config | None, record: dict | None
         from pipeline.store import artifact_configs
 
         resolved, source = artifact_configs(Path(root) / "runs" / run), f"as recorded by runs/{run}/*.h5"
-    flat = _flatten(resolved)
-    if not flat:
-        return ["parameters", "  none recorded"]
-    width = max(len(k) for k in flat)
-    return [f"parameters ({source})", *(f"  {k:<{width}} = {json.dumps(v)}" for k, v in flat.items())]
+    return _flatten(resolved), source
 
 
 def _flatten(value, prefix: str = "") -> dict:
