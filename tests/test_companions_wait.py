@@ -77,7 +77,7 @@ def test_past_its_wait_a_run_refuses_in_one_line_and_leaves_the_companion_as_it_
     before = {k: v for k, v in tree_hashes(toy).items() if "toy_straight" in k and not k.endswith("/.lock")}
     holder = hold(toy, "toy_straight")
     try:
-        result = lamic("run", "-c", "configs/toy.yaml", "--wait", "0.3")
+        result = lamic("run", "-q", "-c", "configs/toy.yaml", "--wait", "0.3")  # the wait is said even when quiet
     finally:
         release(holder)
     assert result.exit_code == 2
@@ -92,7 +92,8 @@ def test_past_its_wait_a_run_refuses_in_one_line_and_leaves_the_companion_as_it_
     assert again.exit_code == 0, again.stderr
 
 
-def test_wait_takes_seconds_from_zero(toy):
-    result = lamic("run", "-c", "configs/toy.yaml", "--wait", "-1")
+@pytest.mark.parametrize("seconds", ["-1", "nan", "inf", "1e9"])
+def test_wait_takes_a_bounded_number_of_seconds(toy, seconds):
+    result = lamic("run", "-c", "configs/toy.yaml", "--wait", seconds)
     assert result.exit_code == 2 and "--wait" in result.stderr
     assert not (toy / "runs").exists()

@@ -8,7 +8,8 @@ What a run was made with comes from runs/<run>/provenance.json (the config file 
 as `lamic status` computes them, or against runs/<run>/config.yaml (the resolved config) where
 the config file is gone. A run made before lamic wrote these
 records is still listed, with "?" for what only they would tell. Its metrics are
-reports/<run>/metrics.json (pipeline.experiments.compare.read_metrics).
+reports/<run>/metrics.json (pipeline.experiments.compare.read_metrics). `lamic runs --where EXPR`
+keeps the runs whose metrics and parameters match EXPR (pipeline.experiments.query).
 
 Stage states hash every artifact (pipeline.experiments.runner.statuses), which is most of the cost, measured
 on this project's 2-core machine: about 27 ms per toy run and 70 ms per arm run, and as much
