@@ -207,6 +207,7 @@ def run_command(
     force: ForceOption = False,
     quiet: QuietOption = False,
     until: Annotated[StageName | None, typer.Option("--until", metavar="STAGE", help=UNTIL_HELP)] = None,
+    # 600 is pipeline_run.COMPANION_WAIT, not imported here (a fast `lamic --help`)
     wait: Annotated[float, typer.Option("--wait", metavar="SECONDS", min=0, max=86400, help=WAIT_HELP)] = 600.0,
     brief: Annotated[bool, typer.Option("--brief", help=BRIEF_HELP)] = False,
 ):

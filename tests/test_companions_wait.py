@@ -6,6 +6,7 @@ named for is still refused at once when it is busy (tests/test_interrupt.py's bu
 
 from __future__ import annotations
 
+import inspect
 import subprocess
 import sys
 from pathlib import Path
@@ -97,3 +98,10 @@ def test_wait_takes_a_bounded_number_of_seconds(toy, seconds):
     result = lamic("run", "-c", "configs/toy.yaml", "--wait", seconds)
     assert result.exit_code == 2 and "--wait" in result.stderr
     assert not (toy / "runs").exists()
+
+
+def test_the_cli_default_wait_is_the_pipelines():
+    from cli.main import run_command
+    from pipeline.experiments.pipeline_run import COMPANION_WAIT
+
+    assert inspect.signature(run_command).parameters["wait"].default == COMPANION_WAIT

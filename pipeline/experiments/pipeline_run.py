@@ -9,8 +9,9 @@ another lamic process is using, waited for (Waiting), a baseline's seed run star
 A companion run is shared by design (several runs' reports show toy_straight), so two runs at once
 may both want it: the second waits for it, up to ``companion_wait`` seconds (COMPANION_WAIT by
 default), and then refuses. The run a command is named for is still refused at once when it is
-busy (pipeline.experiments.locks says why). ``again`` is the user's config and overrides (messages.again), for the
-commands a refusal suggests.
+busy (pipeline.experiments.locks says why).
+
+``again`` is the user's config and overrides (messages.again), for the commands a refusal suggests.
 """
 
 from __future__ import annotations
@@ -81,9 +82,9 @@ class SeedStart:
 
 
 Event = StageDone | CompanionStart | RunResumes | Waiting | SeedStart
+Report = Callable[[Event], None]
 
 COMPANION_WAIT = 600.0  # s a run waits for a companion run another lamic process is using
-Report = Callable[[Event], None]
 
 
 def run_stage(stage: Stage, config: Config, paths: runner.Paths, again: str, *, force: bool, quiet: bool, report: Report,
@@ -110,6 +111,7 @@ def run_pipeline(config: Config, paths: runner.Paths, again: str, *, force: bool
         raise LamicError(f"--until {until}: not a stage of the {config.kind} pipeline; its stages are {', '.join(stages)}")
     names = list(stages)
     total = names.index(until) + 1 if until is not None else len(names)
+
     def waiting(text: str) -> None:
         report(Waiting(text, depth))
 
