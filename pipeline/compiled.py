@@ -8,7 +8,7 @@ core.rollout_kernel's ``_placements``. An edit there left numba's cache valid: t
 (its code hash saw the edit) and reran on the old machine code, so its result did not move.
 
 Here a kernel module's cache lives in a folder named after the code hash of that module and of
-every lamic module it imports (pipeline.experiments.codehash.module_code, the rule of the stages'
+every lamic module it imports (pipeline.codehash.module_code, the rule of the stages'
 code freshness). An edit that can change the machine code moves the cache to a new folder and the
 kernels compile afresh; a comment or a docstring moves nothing. The folder is in the module's
 __pycache__, or under NUMBA_CACHE_DIR when the user set one. Folders of the module's other code
@@ -51,7 +51,7 @@ def njit(module: str, **options):
 
 def code_key(module: str, root: Path | None = None) -> str:
     """The code hash of lamic module ``module`` and every lamic module it imports (16 hex digits)."""
-    from pipeline.experiments import codehash
+    from pipeline import codehash
 
     code = codehash.module_code(module, root)
     return hashlib.sha256(json.dumps(code, sort_keys=True).encode()).hexdigest()[:16]

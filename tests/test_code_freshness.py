@@ -1,6 +1,6 @@
 """Freshness sees code (issue 15): a stage is stale once the code it runs changes, and only then.
 
-The code is an edited copy of the pipeline package; pipeline.experiments.codehash.ROOT is pointed at it, so
+The code is an edited copy of the pipeline package; pipeline.codehash.ROOT is pointed at it, so
 freshness is judged against the copy while the tests run the installed code.
 """
 
@@ -11,7 +11,8 @@ import shutil
 import pytest
 from conftest import REPO, lamic, run_shipped
 
-from pipeline.experiments import codehash, runner
+from pipeline import codehash
+from pipeline.experiments import runner
 from pipeline.config import load_config
 from pipeline.stages import PIPELINES
 

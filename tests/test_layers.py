@@ -25,7 +25,8 @@ PACKAGES = ("pipeline", "cli")
 
 # The floors, bottom first, and the rooms on each (DESIGN.md, "Layers").
 FLOORS: tuple[tuple[str, ...], ...] = (
-    ("pipeline", "pipeline.errors", "pipeline.names", "pipeline.userfile", "pipeline.core"),
+    ("pipeline", "pipeline.errors", "pipeline.names", "pipeline.userfile", "pipeline.codehash", "pipeline.compiled",
+     "pipeline.core"),
     ("pipeline.store", "pipeline.config", "pipeline.verdicts", "pipeline.paper", "pipeline.robots", "pipeline.clearance",
      "pipeline.progress", "pipeline.provenance"),
     ("pipeline.report",),
@@ -188,7 +189,9 @@ def test_no_circle_between_modules():
 
 
 def test_core_imports_nothing_of_lamic_but_core():
-    outside = {f"{m} -> {t}" for m, ts in GRAPH.items() if room(m) == "pipeline.core" for t in ts if room(t) != "pipeline.core"}
+    """pipeline.compiled is numba's njit with its cache keyed on the code; it computes nothing."""
+    outside = {f"{m} -> {t}" for m, ts in GRAPH.items() if room(m) == "pipeline.core" for t in ts
+               if room(t) not in ("pipeline.core", "pipeline.compiled")}
     assert outside == set()
 
 

@@ -14,7 +14,8 @@ import re
 
 import pytest
 
-from pipeline.experiments import cache, codehash
+from pipeline import codehash
+from pipeline.experiments import cache
 from tests.conftest import lamic
 
 # module -> {constant: its value}

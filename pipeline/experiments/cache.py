@@ -2,7 +2,7 @@
 
 A stage's *key* is the sha256 of everything its result depends on: the stage, the config sections
 it reads, its seed if it draws, the content of its input artifacts, the bytes of its input files,
-its code (pipeline.experiments.codehash) and lamic's version. Two runs whose stage has the same key compute
+its code (pipeline.codehash) and lamic's version. Two runs whose stage has the same key compute
 the same thing, so the second takes the first's result: a sweep over obstacle positions computes
 demos, fit and fuse once.
 

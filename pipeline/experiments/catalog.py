@@ -14,7 +14,7 @@ keeps the runs whose metrics and parameters match EXPR (pipeline.experiments.que
 Stage states hash every artifact (pipeline.experiments.runner.statuses), which is most of the cost, measured
 on this project's 2-core machine: about 27 ms per toy run and 70 ms per arm run, and as much
 again for each companion run its report shows (report.seeds, report.setups; a sweep's variants
-have none). About half of it is pipeline.experiments.codehash finding each stage's code again for every
+have none). About half of it is pipeline.codehash finding each stage's code again for every
 stage of every run. 30 toy runs list in 0.8 s, 1.3 s with the imports (pandas, h5py, pydantic).
 """
 

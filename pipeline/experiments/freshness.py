@@ -6,7 +6,7 @@ computed from the config sections the stage reads as they are now (and from the 
 stochastic stage), from input artifacts whose content is what it recorded and from input files
 (robot.urdf, demos.path, and the URDF robot.model resolves to in the icub-models wheel) whose
 bytes are those it recorded, every report file it wrote (recorded relative to reports/<run>/) is
-unchanged, the code the stage runs is the code it ran (pipeline.experiments.codehash: its module and the lamic
+unchanged, the code the stage runs is the code it ran (pipeline.codehash: its module and the lamic
 modules that imports, compared as parsed code), and every upstream stage is fresh. Only content
 counts: ``touch`` changes nothing, and a comment, blank line or key order in the YAML, or a comment
 or docstring in the code, changes nothing either because validated sections and parsed code are
@@ -26,7 +26,7 @@ import pipeline
 from pipeline import store
 from pipeline.config import Config, section_dump
 from pipeline.errors import LamicError, StageOrderError
-from pipeline.experiments import codehash
+from pipeline import codehash
 from pipeline.experiments.companions import companions
 from pipeline.experiments.inputs import file_hash, input_files
 from pipeline.experiments.layout import Paths, pipeline_for

@@ -25,7 +25,8 @@ from pathlib import Path
 from pipeline import store
 from pipeline.config import Config, section_dump
 from pipeline.errors import LamicError, StageOrderError
-from pipeline.experiments import cache, codehash
+from pipeline import codehash
+from pipeline.experiments import cache
 from pipeline.experiments.companions import companions, seed_variant
 from pipeline.experiments.freshness import Status, code_attrs, companion_statuses, stage_status, statuses
 from pipeline.experiments.imports import IMPORT, forget_import, imported_overrides, load, remember_import

@@ -8,7 +8,7 @@ Layout of ``runs/<run>/<stage>.h5``:
   (the validated sections as canonical JSON), ``config_sha256``, ``inputs`` (JSON: input file
   name -> content hash), ``seed``, ``lamic_version``, ``created_utc``, ``files`` (JSON: report
   file, relative to reports/<run>/ -> sha256, for stages that also write files outside the run
-  folder), ``code`` (JSON: lamic file -> hash of the code the stage ran, pipeline.experiments.codehash),
+  folder), ``code`` (JSON: lamic file -> hash of the code the stage ran, pipeline.codehash),
   ``content_sha256``, and ``complete`` written last;
 * datasets under slash-separated names, each with a ``units`` attribute.
 

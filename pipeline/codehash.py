@@ -27,7 +27,7 @@ from pathlib import Path
 
 PACKAGE = "pipeline"
 # The folder that holds the `pipeline` package; tests point it at an edited copy of the code.
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 MAX_ENTRIES = 1000  # cached file versions before the unused ones are dropped
 
 
