@@ -83,7 +83,8 @@ def test_html_is_self_contained_with_a_figure_per_parameter_and_heat_maps(writte
     page = path.read_text()
     links = re.findall(r"""(?:src|href)\s*=\s*["']?([^"'\s>]*)""", page)
     assert links and all(link.startswith("data:image/png;base64,") for link in links)
-    assert "<link" not in page and "<script" not in page and "url(" not in page
+    assert "<link" not in page and "url(" not in page and "http" not in page
+    assert re.findall(r"<script[^>]*>", page) == ["<script>"]  # the table's sorting, inline
     assert page.count("<img") == 3
     assert "Against obstacle.position[0]" in page and "Against obstacle.position[1]" in page
     assert "Heat maps over obstacle.position[0] and obstacle.position[1]" in page

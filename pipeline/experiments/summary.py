@@ -2,10 +2,22 @@
 
 ``table`` gathers one row per variant of a sweep (pipeline.experiments.sweep): its swept values and its
 metrics, read from reports/<sweep>/<variant>/metrics.json. ``write`` publishes the table as CSV,
-for pandas, and as a self-contained HTML page (figures inline as PNG data URIs, in the style of
-pipeline.report.document) that shows:
+for pandas and spreadsheets (``csv_bytes``: a text cell that a spreadsheet would run as a formula
+is escaped, OWASP's rule), and as a self-contained HTML page (figures inline as PNG data URIs or
+inline SVG, in the style of pipeline.report.document; no network, one small inline script) that
+shows, in this order, what a reader looks at first first:
 
-* the table (the metrics that vary over the sweep; the constant ones in one sentence below it);
+* for a sweep over scenes, its verdicts (pipeline.verdicts.scenes); for a sweep over LASA shapes
+  (a ``demos.shape`` column, issue 25), "Table 1 over the LASA shapes": the shares of the cases
+  where each claim holds (pipeline.verdicts.lasa), per shape in how many of its positions, and the
+  small multiples of pipeline.report.lasa, every shape with both avoiding paths, drawn from the
+  variants' demos.h5 and cdmp.h5 (``lasa_panels``) and written beside the page too
+  (fig_lasa_shapes.png). Both also write reports/<sweep>/verdicts.json;
+* the parallel coordinates (pipeline.report.coordinates): every variant as one line through its
+  swept values and the chosen metrics (the sweep file's ``metrics``, else those that vary, at most
+  MAX_AXES), failed variants marked;
+* the verdict shares per swept value: for each swept column and each of its values, the share of
+  the variants where each claim (``holds: <claim>``) holds, with its n;
 * one figure per swept parameter that takes more than one value: a grid of small panels, one per
   metric that varies among the variants that succeeded (at most MAX_PANELS), each the metric
   against the parameter: a line through the mean over seeds with the seeds' range (min to max) as
@@ -13,16 +25,13 @@ pipeline.report.document) that shows:
   parameters (at most MAX_LINES; beyond that, one line averaged over them);
 * for a sweep of exactly two swept numeric parameters with several values each, one figure of
   heat maps, one panel per varying metric, each cell the mean over seeds, annotated;
-* for a sweep over scenes, its verdicts (pipeline.verdicts.scenes); for a sweep over LASA shapes
-  (a ``demos.shape`` column, issue 25), "Table 1 over the LASA shapes": the shares of the cases
-  where each claim holds (pipeline.verdicts.lasa), per shape in how many of its positions, and the
-  small multiples of pipeline.report.lasa, every shape with both avoiding paths, drawn from the
-  variants' demos.h5 and cdmp.h5 (``lasa_panels``) and written beside the page too
-  (fig_lasa_shapes.png). Both also write reports/<sweep>/verdicts.json.
+* last, closed until clicked, the table (the metrics that vary over the sweep; the constant ones in
+  one sentence above it), its first column in view as it scrolls and each column sorted on a click.
 
-So a sweep's page holds at most (number of swept parameters + 1) figures, however many metrics
-its pipeline writes. Failed variants, and those without metrics, are in the table (with their
-error) and in no figure.
+So a sweep's page holds at most (number of swept parameters + 2) figures, however many metrics
+its pipeline writes (a synthetic 200-variant toy sweep: 481 kB, 1.3 MB before issue 26; tests/test_summary_page.py).
+Failed variants, and those without metrics, are in the table (with their error), marked in the
+parallel coordinates and in no other figure.
 
 matplotlib is imported by ``write`` only, so that `lamic --help` does not load it.
 """
@@ -42,7 +51,10 @@ if TYPE_CHECKING:
 OK, FAILED, NO_METRICS = "ok", "failed", "missing metrics"
 MAX_PANELS = 48  # metrics shown per figure; the arm writes 37, the toy 14
 MAX_LINES = 6  # lines per panel (combinations of the other parameters) before they are averaged
-MAX_ANNOTATED = 100  # heat-map cells annotated with their value; beyond, the colour alone
+# heat-map cells annotated with their value; beyond, the colour alone and a colour bar: a panel of
+# 8 columns is ~30 px a cell at DPI, the width of a 3-digit number at 6 pt (10 x 10 overlapped)
+MAX_ANNOTATED = 64
+PAGE_COLOURS = 256  # a page's figure as a palette PNG of so many colours: a third of the bytes, the same to the eye
 COLUMNS = 4  # panels per row of a figure
 DPI = 90  # the page is read on screen; 4 panels of 2.9 in fill its 1100 px
 
@@ -89,6 +101,7 @@ def table(root: Path, variants: list[dict]) -> pd.DataFrame:
 
 
 _FIXED = ("variant", "run", "seed", "status", "error")
+HOLDS_PREFIX = "holds: "  # a verdict's column: 1 holds, 0 fails, NaN undecided
 
 
 def _claims(path: Path) -> dict[str, float]:
@@ -100,7 +113,7 @@ def _claims(path: Path) -> dict[str, float]:
     out = {}
     for verdict in verdicts if isinstance(verdicts, list) else []:
         if isinstance(verdict, dict) and isinstance(verdict.get("claim"), str):
-            out[f"holds: {verdict['claim']}"] = {HOLDS: 1.0, FAILS: 0.0}.get(verdict.get("verdict"), math.nan)
+            out[f"{HOLDS_PREFIX}{verdict['claim']}"] = {HOLDS: 1.0, FAILS: 0.0}.get(verdict.get("verdict"), math.nan)
     return out
 
 
@@ -136,6 +149,39 @@ def parts(frame: pd.DataFrame) -> tuple[list[str], list[str]]:
     return columns[columns.index("seed") + 1 : columns.index("status")], columns[columns.index("error") + 1 :]
 
 
+# --- The CSV ------------------------------------------------------------------------------------
+
+FORMULA_START = ("=", "+", "-", "@", "\t", "\r")  # OWASP, "CSV Injection": what a spreadsheet reads as a formula
+
+
+def csv_bytes(frame: pd.DataFrame) -> bytes:
+    """summary.csv: ``frame`` as CSV, safe to open in a spreadsheet (OWASP's CSV injection rule).
+
+    Every text cell, and every column name, that begins with ``=``, ``+``, ``-``, ``@``, a tab or a
+    carriage return gets a single quote before it (``'=HYPERLINK(...)``, ``'-1+2``), so that a
+    spreadsheet shows it as text instead of running it as a formula; and every text cell is quoted
+    (``"..."``, an inner ``"`` doubled), so that a separator inside it (a ``;`` where the
+    spreadsheet's locale splits on it) cannot start a new cell. Text is a swept value given as a
+    string, a variant's or run's name, a status or an error. Numbers are not text: a metric or a
+    swept value of -0.3 is written as the number -0.3, unquoted, and reads back as a number (a
+    number is no formula). pandas reads the file back as it did before; an escaped text cell
+    reads back with its quote (``'=HYPERLINK(...)``)."""
+    import csv
+
+    safe = frame.rename(columns=_text_cell)
+    for column in safe.columns:
+        if not _numeric(safe[column]):  # text, or text and numbers mixed: each cell by its own type
+            safe[column] = safe[column].map(_text_cell)
+    return safe.to_csv(index=False, quoting=csv.QUOTE_NONNUMERIC).encode()
+
+
+def _text_cell(value):
+    """A text cell with OWASP's quote before a formula's first character; any other value as it is."""
+    if isinstance(value, str) and value.startswith(FORMULA_START):
+        return "'" + value
+    return value
+
+
 # --- What varies ---------------------------------------------------------------------------------
 
 
@@ -167,7 +213,7 @@ def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None 
     page = html(sweep, frame, focus, shapes)
     over_scenes = scenes.rows(frame)
     with Publication() as publication:
-        publication.file(folder / "summary.csv", frame.to_csv(index=False).encode())
+        publication.file(folder / "summary.csv", csv_bytes(frame))
         publication.file(folder / "summary.html", page.encode())
         verdicts = None
         if over_scenes:  # a sweep over scenes: its verdicts for CI and scripts, as metrics.json has a run's
@@ -185,7 +231,8 @@ def write(root: Path, sweep: str, variants: list[dict], focus: list[str] | None 
 def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes: tuple | None = None) -> str:
     """The summary page of a sweep's table; with ``focus``, its figures show those metrics only
     (the sweep file's ``metrics``), in that order. ``shapes``: a LASA sweep's small multiples
-    (``lasa_figure``), shown in its section."""
+    (``lasa_figure``), shown in its section. What a reader looks at first comes first: the
+    verdicts, the shares per swept value and the figures; the table of every variant is last, closed."""
     from pipeline.report.document import html_page
     from pipeline.verdicts.lasa import SHAPE
 
@@ -203,9 +250,10 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes
         ("p", f"{len(frame)} variants: " + ", ".join(f"{counts.get(s, 0)} {s}" for s in (OK, FAILED, NO_METRICS))
          + ". summary.csv beside this page holds the same table with every metric at full precision."),
     ]
-    blocks += _lasa_verdicts(frame, shapes)  # before the table: a LASA sweep has 90 rows
-    blocks += [("h", "Variants", 2), _table_block(frame, params, moving)]
+    blocks += _lasa_verdicts(frame, shapes)
     blocks += _scene_verdicts(frame)
+    blocks += parallel_blocks(frame, varying(frame, params), moving if focus else [m for m in moving if not m.startswith(HOLDS_PREFIX)])
+    blocks += share_blocks(frame, varying(frame, params))
     if missing:
         blocks.append(("p", "The sweep file names metrics no variant has: " + ", ".join(missing) + "."))
     if focus:
@@ -213,11 +261,15 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes
     if constant:
         blocks.append(("p", "The same in every variant that succeeded: "
                        + ", ".join(f"{m} = {_number(ok[m].dropna().iloc[0])}" for m in constant) + "."))
+    table = ("details", "Variants", [
+        ("p", f"All {len(frame)} variants, their swept values, status, error and the metrics that vary. Click a column's name to sort by it "
+         "(again to reverse); blanks stay last."),
+        _table_block(frame, params, moving)])
     if not moving or not swept:
         why = ("no variant succeeded" if ok.empty else
                f"no {'metric' if not moving else 'swept parameter'} varies among the variants that succeeded")
         blocks.append(("p", f"No figures: {why}."))
-        return html_page(f"Sweep {sweep}", blocks)
+        return html_page(f"Sweep {sweep}", [*blocks, table])
     shown = moving[:MAX_PANELS]
     if len(moving) > MAX_PANELS:
         blocks.append(("p", f"Figures show the first {MAX_PANELS} of the {len(moving)} metrics that vary; summary.csv has them all."))
@@ -229,6 +281,7 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes
     for param in drawn:
         others = [p for p in swept if p != param]
         png, averaged = _against(ok, param, others, shown)
+        png = _palette(png)
         over = f"seeds and the {averaged} combinations of {', '.join(others)}" if averaged else "seeds"
         caption = (f"Each metric against {param}: the line joins the means over {over}, the bars span their range "
                    f"(min to max), each dot is one variant")
@@ -240,9 +293,83 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes
         blocks += [
             ("h", f"Heat maps over {a} and {b}", 2),
             ("figure", "heatmaps.png", f"Heat map of each metric over {a} (x) and {b} (y): each cell the mean over "
-             "seeds, blank where no variant succeeded.", _heat_maps(ok, a, b, shown)),
+             "seeds, blank where no variant succeeded.", _palette(_heat_maps(ok, a, b, shown))),
         ]
-    return html_page(f"Sweep {sweep}", blocks)
+    return html_page(f"Sweep {sweep}", [*blocks, table])
+
+
+# --- Verdict shares per swept value and the parallel coordinates ---------------------------------
+
+MAX_AXES = 12  # metrics on the parallel-coordinates view, after the swept values
+
+
+def _ordered(column) -> list:
+    """A swept column's values (NaN not counted), numbers by value, anything else by its text."""
+    values = column.dropna().unique()
+    return sorted(values) if _numeric(column) else sorted(values, key=str)
+
+
+def share_blocks(frame: pd.DataFrame, swept: list[str]) -> list[tuple]:
+    """For each swept column and each of its values, the share of that value's variants where each
+    verdict (a ``holds: <claim>`` column of ``table``) holds, of those where it is decided, with
+    that number; a failed variant, and a verdict undecided in a variant, count in no share. []
+    when no variant has a verdict or nothing is swept."""
+    claims = [m for m in parts(frame)[1] if m.startswith(HOLDS_PREFIX) and frame[m].notna().any()]
+    if not claims or not swept:
+        return []
+    blocks: list[tuple] = [
+        ("h", "Verdict shares per swept value", 2),
+        ("p", "For each value of a swept parameter, the share of its variants where each of the paper's claims holds, of those "
+         "where it is decided (h of n); failed variants, and a claim undecided in a variant, are in no share. \"variants\" "
+         "counts every variant with that value, \"ok\" those that ran."),
+    ]
+    for param in swept:
+        rows = []
+        for value in _ordered(frame[param]):
+            part = frame[frame[param] == value]
+            cells = []
+            for claim in claims:
+                decided = part[claim].dropna()
+                held = int((decided == 1.0).sum())
+                cells.append(f"{held / len(decided):.2f} ({held} of {len(decided)})" if len(decided) else "")
+            rows.append([_number(value), str(len(part)), str(int((part["status"] == OK).sum())), *cells])
+        blocks += [("h", f"Over {param}", 3),
+                   ("sortable", [param, "variants", "ok", *(c[len(HOLDS_PREFIX):] for c in claims)], rows)]
+    return blocks
+
+
+def parallel_blocks(frame: pd.DataFrame, swept: list[str], metrics: list[str]) -> list[tuple]:
+    """The parallel-coordinates view (pipeline.report.coordinates) of every variant over the swept
+    columns and the first MAX_AXES of ``metrics``: one line per variant, coloured by the first
+    metric, a failed variant (or one without metrics) red and dashed through the "no value" band;
+    [] with fewer than two axes."""
+    from pipeline.report import coordinates
+
+    shown = metrics[:MAX_AXES]
+    columns = [*swept, *shown]
+    if len(columns) < 2 or frame.empty:
+        return []
+    axes = [(c, [_plain_value(v) for v in frame[c]]) for c in columns]
+    labels = [f"{row.variant} (seed {_number(row.seed)}): {row.status}" for row in frame.itertuples(index=False)]
+    marked = [status != OK for status in frame["status"]]
+    markup = coordinates.svg(axes, labels, marked, colour_by=len(swept) if shown else None, text=_number)
+    caption = (f"Every variant as one line through its swept values ({', '.join(swept) or 'none varies'}) and "
+               + (f"the metrics {', '.join(shown)}" if shown else "no metric") + ", each axis from its smallest value (bottom) "
+               "to its largest (top)" + (f"; coloured by {shown[0]} (dark low, yellow high)" if shown else "")
+               + "; failed variants, and those without metrics, red and dashed; a missing value in the band below the axes. "
+               "Hover over a line to see its variant.")
+    if len(metrics) > MAX_AXES:
+        caption += f" The first {MAX_AXES} of the {len(metrics)} metrics shown; the figures below have them all."
+    return [("h", "Parallel coordinates", 2), ("svg", caption, markup)]
+
+
+def _plain_value(value):
+    """A cell as the view takes it: a Python number, a string, or None when missing."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return None
+    if hasattr(value, "item"):  # a numpy scalar
+        value = value.item()
+    return value if isinstance(value, (int, float, str)) and not isinstance(value, bool) else str(value)
 
 
 def _scene_verdicts(frame: pd.DataFrame) -> list[tuple]:
@@ -401,9 +528,11 @@ def _lasa_arrays(folder: Path) -> dict:
 
 
 def _table_block(frame: pd.DataFrame, params: list[str], metrics: list[str]) -> tuple:
+    """The variants' table, sortable: the variant's name first (it stays in view), then its seed,
+    swept values, status, error and the given metrics."""
     columns = ["variant", "seed", *params, "status", "error", *metrics]
     rows = [[_number(v) for v in row] for row in frame[columns].itertuples(index=False)]
-    return ("table", columns, rows)
+    return ("sortable", columns, rows)
 
 
 def _number(value) -> str:
@@ -413,6 +542,20 @@ def _number(value) -> str:
     if isinstance(value, float):
         return format(value, ".4g")
     return str(value)
+
+
+def _palette(png: bytes) -> bytes:
+    """A figure for the page as a palette PNG of PAGE_COLOURS colours, without dithering (a plot's
+    flat colours and anti-aliased edges keep their look; a 200-variant page is a third the size)."""
+    import io
+
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    buffer = io.BytesIO()
+    image.quantize(colors=PAGE_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+        buffer, format="png", optimize=True, dpi=image.info.get("dpi", (DPI, DPI)))
+    return buffer.getvalue()
 
 
 def _title(metric: str) -> str:
