@@ -139,6 +139,8 @@ def test_the_verdict_shares_count_each_value_of_each_swept_parameter():
     assert tables[1][2] == [["demonstrated", "3", "3", "0.50 (1 of 2)", "1.00 (3 of 3)"],
                             ["learned", "3", "2", "1.00 (2 of 2)", "0.50 (1 of 2)"]]
     assert summary.share_blocks(frame.drop(columns=["holds: safe", "holds: close"]), ["kp"]) == []
+    scene = frame.assign(**{"obstacles[0]": [{"radius": 0.01 * k} for k in range(6)]})  # a structure: no level
+    assert summary.share_blocks(scene, ["obstacles[0]"]) == [] and summary.parallel_blocks(scene, ["obstacles[0]"], []) == []
 
 
 def test_a_200_variant_page_stays_small(big_page, capsys):

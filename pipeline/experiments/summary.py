@@ -303,6 +303,12 @@ def html(sweep: str, frame: pd.DataFrame, focus: list[str] | None = None, shapes
 MAX_AXES = 12  # metrics on the parallel-coordinates view, after the swept values
 
 
+def _levels(frame: pd.DataFrame, columns: list[str]) -> list[str]:
+    """The columns whose values are levels to compare: numbers or strings. A structure (a scene's
+    obstacle, a dict in ``obstacles[0]``) is unique to its variant and is left out."""
+    return [c for c in columns if all(isinstance(v, (int, float, str)) or hasattr(v, "item") for v in frame[c].dropna())]
+
+
 def _ordered(column) -> list:
     """A swept column's values (NaN not counted), numbers by value, anything else by its text."""
     values = column.dropna().unique()
@@ -313,8 +319,10 @@ def share_blocks(frame: pd.DataFrame, swept: list[str]) -> list[tuple]:
     """For each swept column and each of its values, the share of that value's variants where each
     verdict (a ``holds: <claim>`` column of ``table``) holds, of those where it is decided, with
     that number; a failed variant, and a verdict undecided in a variant, count in no share. []
-    when no variant has a verdict or nothing is swept."""
+    when no variant has a verdict or nothing is swept (a swept structure, such as a scene's
+    obstacle, is no level: ``_levels``)."""
     claims = [m for m in parts(frame)[1] if m.startswith(HOLDS_PREFIX) and frame[m].notna().any()]
+    swept = _levels(frame, swept)
     if not claims or not swept:
         return []
     blocks: list[tuple] = [
@@ -342,10 +350,11 @@ def parallel_blocks(frame: pd.DataFrame, swept: list[str], metrics: list[str]) -
     """The parallel-coordinates view (pipeline.report.coordinates) of every variant over the swept
     columns and the first MAX_AXES of ``metrics``: one line per variant, coloured by the first
     metric, a failed variant (or one without metrics) red and dashed through the "no value" band;
-    [] with fewer than two axes."""
+    [] with fewer than two axes. A swept structure (``_levels``) has no axis."""
     from pipeline.report import coordinates
 
     shown = metrics[:MAX_AXES]
+    swept = _levels(frame, swept)
     columns = [*swept, *shown]
     if len(columns) < 2 or frame.empty:
         return []
