@@ -258,17 +258,20 @@ def _complete_run(incomplete: str) -> list[str]:
 def export_command(
     run: Annotated[str, typer.Argument(metavar="RUN", help="The run, whose artifacts are in runs/RUN/.", autocompletion=_complete_run)],
     stage: Annotated[StageName, typer.Argument(metavar="STAGE", help="The stage whose artifact to export: " + ", ".join(STAGE_NAMES) + ".")],
-    csv: Annotated[Path, typer.Option("--csv", metavar="DIR", help="Folder of the CSV files (created if missing).")],
+    csv: Annotated[Path, typer.Option("--csv", metavar="DIR", help="Folder of the CSV files: new or empty (created if missing), outside runs/ and reports/.")],
+    force: Annotated[bool, typer.Option("--force", help="Replace an earlier export in DIR (recognised by its index.csv and README.txt); a DIR holding any other file is refused all the same.")] = False,
 ):
     """Write every dataset of a stage's artifact, runs/RUN/<artifact>.h5, as a CSV file in DIR
     with its unit in the column names (q_0 [rad]): 1-D and 2-D datasets as columns,
     higher-dimensional ones flattened with the index in the column name (q_0_1 is q[:, 0, 1]),
     a scalar as one row. DIR/index.csv lists the files (dataset, shape, dtype, unit, a scalar's
-    value) and DIR/README.txt names the artifact. All the files are written or none. Reads
-    runs/RUN/; writes DIR. From Python, pipeline.store.load reads an artifact directly."""
+    value) and DIR/README.txt names the artifact. All the files are written or none. DIR must be
+    new or empty, or with --force hold an earlier export and nothing else; a DIR inside runs/ or
+    reports/ is refused. Reads runs/RUN/; writes DIR. From Python, pipeline.store.load reads an
+    artifact directly."""
     from pipeline.experiments import export
 
-    written, warnings_, source = export.export_run(run, stage, csv)
+    written, warnings_, source = export.export_run(run, stage, csv, force=force)
     for warning in warnings_:
         typer.echo(f"lamic: warning: {warning}", err=True)
     typer.echo(f"wrote {len(written) - 2} CSV files, {export.INDEX} and {export.README} to {csv}/ from {source}")

@@ -162,13 +162,37 @@ def test_a_modified_artifact_is_exported_with_a_warning(run):
     assert rows(run / "out" / "t.csv")[1] == ["5.0"]
 
 
-def test_an_export_that_cannot_be_written_leaves_nothing_half_written(run):
-    out = run / "out"
-    out.mkdir()
-    (out / "greedy.q.csv").mkdir()  # a folder where one file goes: its publication fails
-    (out / "t.csv").write_text("old\n")
-    result = lamic("export", "mine", "train-cdmp", "--csv", "out")
-    assert result.exit_code == 2 and result.stderr.startswith("lamic: error: out/greedy.q.csv: cannot ")
+def _failing_renames(monkeypatch) -> set:
+    """Make the publication's rename onto each name in the returned set fail, as a full disk
+    would (the set starts empty)."""
+    from pipeline.store import publish
+
+    real, failing = os.replace, set()
+
+    def replace(src, dst, *args, **kwargs):
+        if os.path.basename(dst) in failing and "old-" not in os.path.basename(src):
+            raise OSError(28, "No space left on device")
+        return real(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(publish.os, "replace", replace)
+    return failing
+
+
+def test_an_export_that_cannot_be_written_leaves_nothing_half_written(run, monkeypatch):
+    failing = _failing_renames(monkeypatch)
+    # into a new folder: the failure leaves no folder at all, nor its parent
+    failing.add("greedy.q.csv")
+    result = lamic("export", "mine", "train-cdmp", "--csv", "new/out")
+    assert result.exit_code == 2 and result.stderr.startswith("lamic: error: new/out/greedy.q.csv: cannot ")
     assert result.stderr.count("\n") == 1
-    assert (out / "t.csv").read_text() == "old\n"  # nothing replaced, nothing new
-    assert sorted(p.name for p in out.iterdir()) == ["greedy.q.csv", "t.csv"]
+    assert not (run / "new").exists()
+    # over an earlier export (--force): every file stays as it was, nothing new
+    failing.clear()
+    assert lamic("export", "mine", "train-cdmp", "--csv", "out").exit_code == 0
+    before = {p.name: p.read_bytes() for p in (run / "out").iterdir()}
+    write_artifact(run / "runs" / "mine" / "cdmp.h5", stage="train-cdmp", config={"train_cdmp": {"kp": 2.0}},
+                   inputs={}, seed=0, datasets={"t": Data(np.array([9.0]), "s")}, run="mine")
+    failing.add("index.csv")
+    result = lamic("export", "mine", "train-cdmp", "--csv", "out", "--force")
+    assert result.exit_code == 2 and result.stderr.startswith("lamic: error: out/index.csv: cannot ")
+    assert {p.name: p.read_bytes() for p in (run / "out").iterdir()} == before

@@ -19,14 +19,22 @@ same float.
 The artifact is read through ``pipeline.store.load`` (``Artifact``), so a missing, incomplete or
 damaged file is refused with one line before anything is written. Every file is built in memory
 first and then published together through ``store.Publication``: an export either writes all
-its files or none (files of an earlier export under the same names are replaced; others in DIR are
-left alone).
+its files or none, and a folder it created for them is removed again if it writes none.
+
+Nothing of the user's is touched (``destination``): DIR must be new, empty, or, with ``force``,
+an earlier export of lamic's. An earlier export is recognised by its mark (``earlier_export``):
+its index.csv has the header lamic writes, its README.txt opens with lamic's line ("CSV export
+of ... by `lamic export`"), and every entry of DIR is a regular file that the index lists, or
+the index or README itself. A DIR holding anything else is refused, --force or not. So is a DIR
+inside runs/ or reports/ (lamic's own folders), its path resolved, symbolic links included.
+Replacing an earlier export removes its files that the new one does not write.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import os
 import re
 from pathlib import Path
 
@@ -34,11 +42,15 @@ from pipeline import store
 from pipeline.errors import LamicError
 from pipeline.experiments.completion import checked, held
 from pipeline.experiments.layout import stage_order
+from pipeline.experiments.marks import regular_bytes
 from pipeline.names import run_names
 from pipeline.stages import PIPELINES
 
 INDEX = "index.csv"
 README = "README.txt"
+INDEX_HEADER = ["file", "dataset", "shape", "dtype", "unit", "value"]
+README_MARK = ("CSV export of ", " by `lamic export`: ")  # how README.txt's first line starts, and what it holds
+MAX_INDEX = 1 << 24  # bytes of an earlier index.csv read (one row per dataset: a few kB)
 # A dataset name's parts become a file name: plain letters, digits, '_', '-' and '.', not starting with '.'
 _SAFE_PART = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
 
@@ -101,9 +113,12 @@ def table(dataset: str, values, unit: str) -> bytes:
     return _csv(header, rows)
 
 
-def export(run_folder: Path, stage: str, folder: Path) -> tuple[list[Path], list[str]]:
-    """Write the CSV files of ``stage``'s artifact in ``run_folder`` to ``folder``; return the files
-    written (index.csv and README.txt last) and any warnings."""
+def export(run_folder: Path, stage: str, folder: Path, *, force: bool = False, root: Path = Path(".")
+           ) -> tuple[list[Path], list[str]]:
+    """Write the CSV files of ``stage``'s artifact in ``run_folder`` to ``folder`` (``destination``
+    decides whether it may: ``force`` replaces an earlier export); return the files written
+    (index.csv and README.txt last) and any warnings."""
+    earlier = destination(folder, root, force)
     names = artifact_names()
     if stage not in names:
         raise LamicError(f"stage {stage!r}: not a stage; the stages are {', '.join(names)}")
@@ -126,22 +141,116 @@ def export(run_folder: Path, stage: str, folder: Path) -> tuple[list[Path], list
         scalar = values.ndim == 0
         index_rows.append([name, dataset, "x".join(map(str, values.shape)) or "scalar", str(values.dtype), unit,
                            _cell(values.item()) if scalar else ""])
-    files[INDEX] = _csv(["file", "dataset", "shape", "dtype", "unit", "value"], index_rows)
+    files[INDEX] = _csv(INDEX_HEADER, index_rows)
     files[README] = _readme(path, stage, art, len(data)).encode("utf-8")
-    written = []
-    with store.Publication() as publication:
-        for name, content in files.items():
-            target = Path(folder) / name
-            publication.file(target, content)
-            written.append(target)
-        publication.commit()
+    written = [Path(folder) / name for name in files]
+    created = _make_folder(Path(folder))
+    try:
+        with store.Publication() as publication:
+            for target, content in zip(written, files.values()):
+                publication.file(target, content)
+            publication.commit()
+    except BaseException:
+        for made in created:  # deepest first; only if empty, as the publication left it
+            try:
+                made.rmdir()
+            except OSError:
+                pass
+        raise
+    for name in earlier - set(files):  # the earlier export's files this one does not replace
+        try:
+            (Path(folder) / name).unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as err:
+            warnings.append(f"{Path(folder) / name}: of the earlier export, could not be removed: {err.strerror or err}")
     return written, warnings
 
 
-def export_run(run: str, stage: str, folder: Path, root: Path = Path(".")) -> tuple[list[Path], list[str], Path]:
-    """Export the artifact of ``stage`` in run ``run`` to ``folder`` (``export``):
-    the files written (index.csv and README.txt last), its warnings and the artifact's path.
-    Refuses a run name that is none, a run without a folder, a stage without an artifact."""
+def destination(folder: Path, root: Path, force: bool) -> set[str]:
+    """Refuse an export to ``folder`` that would touch what is not lamic's export: a folder
+    inside runs/ or reports/ (resolved, symbolic links included), something else than a folder,
+    a folder holding anything but an earlier export (``earlier_export``), or, without ``force``,
+    an earlier export. Returns the earlier export's file names (empty if there is none)."""
+    folder = Path(folder)
+    target = folder.resolve()
+    for base in (root / "runs", root / "reports"):
+        own = base.resolve()
+        if target == own or own in target.parents:
+            raise LamicError(f"--csv {folder}: inside {base}/, where lamic keeps its runs and reports; "
+                             f"export to a folder of your own (nothing was written)")
+    if not os.path.lexists(folder):
+        return set()
+    if not folder.is_dir():
+        raise LamicError(f"--csv {folder}: not a folder; give a new or empty folder (nothing was written)")
+    try:
+        entries = sorted(p.name for p in folder.iterdir())
+    except OSError as err:
+        raise LamicError(f"--csv {folder}: cannot read the folder: {err.strerror or err}") from None
+    if not entries:
+        return set()
+    listed, foreign = earlier_export(folder, entries)
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+        raise LamicError(f"--csv {folder}: holds what lamic export did not write ({shown}); "
+                         f"give a new or empty folder (nothing was written)")
+    if not force:
+        raise LamicError(f"--csv {folder}: holds an earlier lamic export; give --force to replace it, "
+                         f"or another folder (nothing was written)")
+    return listed
+
+
+def earlier_export(folder: Path, entries: list[str]) -> tuple[set[str], list[str]]:
+    """The files of the earlier export in ``folder`` (by name), and the ``entries`` of ``folder``
+    that are not lamic's export: all of them if its index.csv or README.txt does not carry
+    lamic's mark, else every entry that is no regular file the index lists."""
+    index = regular_bytes(folder / INDEX, MAX_INDEX)
+    readme = regular_bytes(folder / README, 4096, first=4096)
+    first = readme.decode("utf-8", "replace").split("\n", 1)[0] if readme is not None else ""
+    rows = None
+    if index is not None and first.startswith(README_MARK[0]) and README_MARK[1] in first:
+        try:
+            rows = list(csv.reader(io.StringIO(index.decode("utf-8"))))
+        except (UnicodeDecodeError, csv.Error):
+            rows = None
+    if not rows or rows[0] != INDEX_HEADER:
+        return set(), entries
+    listed = {row[0] for row in rows[1:] if row and _is_export_name(row[0])}
+    mine = listed | {INDEX, README}
+    foreign = [name for name in entries if name not in mine or regular_bytes(folder / name, None, first=0) is None]
+    return listed, foreign
+
+
+def _is_export_name(name: str) -> bool:
+    """Whether ``name`` is a file name ``file_name`` could have made (no path, a .csv file)."""
+    return name.endswith(".csv") and name not in (INDEX, README) and all(_SAFE_PART.fullmatch(p) for p in name[:-4].split("."))
+
+
+def _make_folder(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the folders created, deepest first."""
+    missing = []
+    probe = folder
+    while not os.path.lexists(probe) and probe.parent != probe:
+        missing.append(probe)
+        probe = probe.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        for made in missing:
+            try:
+                made.rmdir()
+            except OSError:
+                pass
+        raise LamicError(f"--csv {folder}: cannot create the folder: {err.strerror or err}") from None
+    return missing
+
+
+def export_run(run: str, stage: str, folder: Path, root: Path = Path("."), *, force: bool = False
+               ) -> tuple[list[Path], list[str], Path]:
+    """Export the artifact of ``stage`` in run ``run`` to ``folder`` (``export``; ``force``
+    replaces an earlier export there): the files written (index.csv and README.txt last), its
+    warnings and the artifact's path. Refuses a run name that is none, a run without a folder, a
+    stage without an artifact, and a folder ``destination`` refuses."""
     runs = root / "runs"
     run_folder = runs / checked(run, root)
     if not run_folder.is_dir():
@@ -151,7 +260,7 @@ def export_run(run: str, stage: str, folder: Path, root: Path = Path(".")) -> tu
         present = [name for name in stage_order() if (run_folder / names[name]).exists()]
         raise LamicError(f"{run_folder / names[stage]}: missing, so stage {stage} has no artifact in run {run} to export; "
                          f"its stages with one: {', '.join(present) or 'none'}")
-    written, warnings = export(run_folder, stage, folder)
+    written, warnings = export(run_folder, stage, folder, force=force, root=root)
     return written, warnings, run_folder / names[stage]
 
 
