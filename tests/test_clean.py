@@ -52,8 +52,14 @@ def several(workdir):
     (workdir / "reports" / "baseline").mkdir()
     (workdir / "reports" / "baseline" / "toy.json").write_text("{}\n")
     (workdir / "reports" / "sensitivity.md").write_text("s\n")
-    (workdir / "reports" / "orphan").mkdir()  # a report folder whose run folder is gone
+    _orphan(workdir)
     return workdir
+
+
+def _orphan(root):
+    """A report folder whose run folder is gone, holding lamic's metrics.json (its mark)."""
+    (root / "reports" / "orphan").mkdir(parents=True)
+    (root / "reports" / "orphan" / "metrics.json").write_text('{"metrics": {}, "verdicts": []}\n')
 
 
 def test_clean_removes_a_run_and_its_reports_only(several):
@@ -144,7 +150,7 @@ def test_make_clean_uses_lamic_clean():
 def test_the_plan_names_each_run_s_folders_and_never_the_baselines(tmp_path):
     _runs(tmp_path, "toy", "sweep/a")
     (tmp_path / "reports" / "baseline").mkdir()
-    (tmp_path / "reports" / "orphan").mkdir()
+    _orphan(tmp_path)
     runs, reports = tmp_path / "runs", tmp_path / "reports"
     before = tree_hashes(tmp_path)
     assert clean.targets(["toy", "toy"], False, tmp_path) == {"toy": [runs / "toy", reports / "toy"]}

@@ -9,7 +9,8 @@ callers too (``runner.Paths``, ``runner.locked``, ``runner.statuses`` ...), so t
 * pipeline.experiments.freshness: Status, statuses, stage_status, code_attrs (why a stage is fresh);
 * pipeline.experiments.inputs: external_files, input_files, model_file (files outside runs/);
 * pipeline.experiments.companions: companions, seed_variant;
-* pipeline.experiments.locks: locked (the run lock).
+* pipeline.experiments.locks: the run lock, which ``locked`` takes once the run's name is found
+  not to collide with a sweep's (pipeline.names.conflict).
 
 numpy (and through pipeline.store, h5py) is imported where it is used: `lamic status` loads
 no stage module and `lamic --help` not even this one (issue 13, a fast start).
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import json
 import os
-from contextlib import nullcontext
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
 from pipeline import store
@@ -31,9 +32,10 @@ from pipeline.experiments.freshness import Status, code_attrs, companion_statuse
 from pipeline.experiments.imports import IMPORT, forget_import, imported_overrides, load, remember_import
 from pipeline.experiments.inputs import external_files, file_hash, input_files, model_file
 from pipeline.experiments.layout import Paths, pipeline_for
-from pipeline.experiments.locks import locked
+from pipeline.experiments import locks
 from pipeline.stages import Stage, StageResult
 from pipeline.stages.base import COMPANION
+from pipeline.names import conflict
 from pipeline.store import Artifact
 
 __all__ = [
@@ -41,6 +43,18 @@ __all__ = [
     "imported_overrides", "input_files", "load", "locked", "model_file", "pipeline_for", "remember_import",
     "run_if_stale", "seed_variant", "stage_status", "statuses",
 ]
+
+
+@contextmanager
+def locked(paths: Paths):
+    """Hold the run's lock (pipeline.experiments.locks.locked), after refusing a run whose name
+    collides with a sweep's, or a sweep's variant with a plain run's (pipeline.names.conflict):
+    refused before the lock creates anything, so the refusal leaves the folders as they were."""
+    problem = conflict(paths.root, paths.name)
+    if problem is not None:
+        raise LamicError(f"{problem} (nothing was written)")
+    with locks.locked(paths):
+        yield
 
 
 def run_if_stale(stage: Stage, config: Config, paths: Paths, config_file: str, *, force: bool = False

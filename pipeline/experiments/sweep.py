@@ -384,9 +384,14 @@ def local_cluster(workers: int):
 
 
 def _refuse_run_folder(root: Path, name: str) -> None:
-    """A sweep's folder runs/<sweep>/ holds variants only; a run of that name would mix with them."""
-    if any((root / "runs" / name).glob("*.h5")):
-        raise LamicError(f"runs/{name}: a run of this name exists; give the sweep another name (name: in the sweep file, or --name)")
+    """A sweep's folders runs/<sweep>/ and reports/<sweep>/ hold variants (and its summary) only;
+    a plain run of that name, whose files are there, would mix with them (pipeline.names.conflict)."""
+    from pipeline.names import SWEEP_NOT_RUN, plain_run
+
+    folder = plain_run(root, name)
+    if folder is not None:
+        shown = folder.relative_to(root) if folder.is_relative_to(root) else folder
+        raise LamicError(f"{shown}: the folder of run {name}; {SWEEP_NOT_RUN} (nothing was written)")
 
 
 def variants_table(results: list[tuple[Variant, dict]]) -> list[dict]:
