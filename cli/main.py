@@ -372,19 +372,20 @@ def gc_command(
     dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="Say what would be removed; remove nothing.")] = False,
 ):
     """Remove the stage cache's entries (runs/.cache/) that no run's artifact holds any more: a
-    run removed by `lamic clean`, or recomputed after an edit, leaves its old results there."""
+    run removed by `lamic clean`, or recomputed after an edit, leaves its old results there.
+    Each entry goes holding its key's lock, so an entry a running sweep or run is using is
+    kept (a later gc removes it)."""
     from pipeline.experiments import cache
-    from pipeline.names import run_names
 
     store = cache.Cache(Path("."))
-    runs = [Path("runs") / name for name in run_names(Path("runs"))]
     if dry_run:
-        unused = store.unused(runs)
+        unused = store.unused()
         typer.echo(f"would remove {len(unused)} of {len(store.entries())} cache entries")
         return
     before = len(store.entries())
-    removed = store.collect(runs)
-    typer.echo(f"removed {len(removed)} of {before} cache entries: no run holds their results")
+    removed, busy = store.collect()
+    kept = f"; kept {len(busy)} in use by another lamic process (a later gc removes them)" if busy else ""
+    typer.echo(f"removed {len(removed)} of {before} cache entries: no run holds their results{kept}")
 
 
 def _version(value: bool):

@@ -21,7 +21,9 @@ never writes into it, so a link never sees a later write of its run.
   file's sha256); a damaged one is removed and the stage computed.
 * A stage whose output names its run (a report, ``Stage.shared`` False) is not cached.
 
-`lamic gc` removes the entries no run links to any more (``collect``).
+`lamic gc` removes the entries no run links to any more (``collect``), each while holding its
+key's lock, so never between a worker's lookup and its read of the entry: a key another process
+holds is kept for a later gc.
 """
 
 from __future__ import annotations
@@ -73,6 +75,15 @@ class Cache:
         second process asking for the same key waits here, then finds the entry. The lock file is
         removed when done, while held, so a process that locked it once it was gone takes the
         lock again."""
+        fd = self._lock(k, wait=True)
+        try:
+            yield
+        finally:
+            self._release(k, fd)
+
+    def _lock(self, k: str, *, wait: bool) -> int | None:
+        """Lock key ``k``'s lock file, runs/.cache/locks/<k> (created if missing): the locked
+        descriptor, or None if another process holds it and not ``wait``."""
         lock = self.folder / "locks" / k
         for _ in range(100):
             try:
@@ -80,24 +91,26 @@ class Cache:
                 fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
             except OSError as err:
                 raise LamicError(f"{lock.parent}: cannot use the stage cache: {err.strerror or err}") from None
-            fcntl.flock(fd, fcntl.LOCK_EX)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)  # its holder removes the file as it ends
+                return None
             try:
                 same = os.stat(lock, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
                 same = False
             if same:
-                break
+                return fd
             os.close(fd)
-        else:
-            raise LamicError(f"{lock}: the cache lock keeps being removed; try again")
+        raise LamicError(f"{lock}: the cache lock keeps being removed; try again")
+
+    def _release(self, k: str, fd: int) -> None:
         try:
-            yield
-        finally:
-            try:
-                lock.unlink()  # while held: a process waiting on this file takes the lock again
-            except OSError:
-                pass
-            os.close(fd)
+            (self.folder / "locks" / k).unlink()  # while held: a process waiting on this file takes the lock again
+        except OSError:
+            pass
+        os.close(fd)
 
     def lookup(self, k: str, stage: str) -> tuple[Path, dict[str, Path], dict] | None:
         """The checked entry of key ``k``: (artifact path, report files by name, entry record), or
@@ -157,8 +170,22 @@ class Cache:
                     continue
         return out
 
-    def unused(self, runs: list[Path]) -> list[str]:
-        """The keys of the entries no artifact of the run folders ``runs`` holds (by content)."""
+    def unused(self, runs: list[Path] | None = None) -> list[str]:
+        """The keys of the entries no artifact of the run folders ``runs`` (default: every run
+        under the cache's root, ``run_folders``) holds, by content."""
+        used = self._used(self.run_folders() if runs is None else runs)
+        return [k for k, record in self.entries().items() if record.get("content") not in used]
+
+    def run_folders(self) -> list[Path]:
+        """The folder of every run under the cache's root (pipeline.names.run_names)."""
+        from pipeline.names import run_names
+
+        runs = self.folder.parent
+        return [runs / name for name in run_names(runs)]
+
+    @staticmethod
+    def _used(runs: list[Path]) -> set:
+        """The content hashes of the artifacts of the run folders ``runs``."""
         from pipeline.stages import PIPELINES
 
         writer = {stage.output: stage.name for stages in PIPELINES.values() for stage in stages}
@@ -169,21 +196,48 @@ class Cache:
                     used.add(Artifact(path, writer.get(path.name, "")).attrs.get("content_sha256"))
                 except (OSError, StageOrderError):
                     continue
-        return [k for k, record in self.entries().items() if record.get("content") not in used]
+        return used
 
-    def collect(self, runs: list[Path]) -> list[str]:
-        """Remove every entry no artifact of the run folders ``runs`` holds, and the temp folders
-        of writers interrupted over an hour ago; the keys removed."""
-        removed = self.unused(runs)
-        for k in removed:
-            shutil.rmtree(self.path(k), ignore_errors=True)
+    def collect(self, runs: list[Path] | None = None) -> tuple[list[str], list[str]]:
+        """Remove every entry no artifact of the run folders ``runs`` (default: every run,
+        ``run_folders``) holds, and the temp folders of writers interrupted over an hour ago;
+        the keys removed, and the unused keys kept because another process holds their lock.
+
+        Each entry goes while its key's lock is held (``computing``'s), so never between a
+        worker's lookup and its read of it; a key in use is skipped, not waited for. With the
+        locks held, the runs are read again: a worker that published an entry into a run after
+        the first reading, and then let go of its key, keeps it."""
+        candidates = self.unused(runs)
+        held: dict[str, int] = {}
+        busy = []
+        had_locks = (self.folder / "locks").is_dir()
+        try:
+            for k in candidates:
+                fd = self._lock(k, wait=False)
+                if fd is None:
+                    busy.append(k)
+                else:
+                    held[k] = fd
+            used = self._used(self.run_folders() if runs is None else runs) if held else set()
+            entries = self.entries()
+            removed = [k for k in held if k in entries and entries[k].get("content") not in used]
+            for k in removed:
+                shutil.rmtree(self.path(k), ignore_errors=True)
+        finally:
+            for k, fd in held.items():
+                self._release(k, fd)
+            if held and not had_locks:
+                try:
+                    (self.folder / "locks").rmdir()  # gc made it: leave the cache as it found it
+                except OSError:
+                    pass
         for stray in self.folder.glob("tmp-*"):
             try:
                 if time.time() - stray.stat().st_mtime > 3600:
                     shutil.rmtree(stray, ignore_errors=True)
             except OSError:
                 continue
-        return removed
+        return removed, busy
 
     def materialized(self, hit: tuple[Path, dict[str, Path], dict], stage: str):
         """A cache entry as the StageResult its stage returned: datasets, its own attributes and

@@ -1,0 +1,73 @@
+"""`lamic gc` takes the per-key locks the workers hold (issue 26, item 4): it never removes an entry
+between a worker's lookup and its read. Deterministic: the test holds a key's lock itself, as a
+worker does (flock conflicts between two open file descriptions, so gc's own open of the lock
+file meets it exactly as another process's would), and no timing decides anything."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from pipeline.experiments import cache
+from tests.conftest import lamic
+from tests.test_house_export import everything
+
+TOY = ["-c", "configs/toy.yaml", "--set", "report.setups=[]"]
+
+
+@pytest.fixture
+def unused(workdir):
+    """One cache entry, the toy's demos, that no run holds any more: (root, its key)."""
+    assert lamic("demos", *TOY, "--set", "run.name=gone").exit_code == 0
+    assert lamic("clean", "gone").exit_code == 0
+    (k, record), = cache.Cache(workdir).entries().items()
+    assert record["stage"] == "demos"
+    return workdir, k
+
+
+def test_gc_keeps_an_entry_a_worker_holds_between_its_lookup_and_its_read(unused):
+    root, k = unused
+    store = cache.Cache(root)
+    with store.computing(k):  # a worker of a sweep, at the stage of this key
+        hit = store.lookup(k, "demos")
+        assert hit is not None
+        before = everything(root)
+        result = lamic("gc")
+        assert result.exit_code == 0, result.stderr
+        assert result.stdout == ("removed 0 of 1 cache entries: no run holds their results; kept 1 in use by another "
+                                 "lamic process (a later gc removes them)\n")
+        assert everything(root) == before  # not a file gone, nor a lock left
+        reused = store.materialized(hit, "demos")  # the worker's read
+    assert "t" in reused.datasets
+    result = lamic("gc")  # the worker is done: the entry goes now
+    assert result.stdout == "removed 1 of 1 cache entries: no run holds their results\n"
+    assert cache.Cache(root).entries() == {}
+    assert not list((root / "runs" / ".cache" / "locks").iterdir())
+
+
+def test_gc_keeps_an_entry_a_run_took_after_gc_first_read_the_runs(unused, monkeypatch):
+    """A worker publishes the entry into its run, and lets go of the key, between gc's first
+    reading of the runs and gc's taking the key: read again under the lock, the entry is in use."""
+    root, k = unused
+    store = cache.Cache(root)
+    taken = store.path(k) / "artifact.h5"
+    lock = cache.Cache._lock
+
+    def late_worker(self, key, *, wait):
+        (root / "runs" / "late").mkdir(exist_ok=True)
+        shutil.copy(taken, root / "runs" / "late" / "demos.h5")
+        return lock(self, key, wait=wait)
+
+    monkeypatch.setattr(cache.Cache, "_lock", late_worker)
+    assert lamic("gc").stdout == "removed 0 of 1 cache entries: no run holds their results\n"
+    assert list(cache.Cache(root).entries()) == [k]
+
+
+def test_gc_removes_the_unused_entries_and_keeps_the_used(workdir):
+    assert lamic("demos", *TOY, "--set", "run.name=kept").exit_code == 0
+    assert lamic("demos", *TOY, "--set", "run.name=other", "--set", "demos.bump=0.04").exit_code == 0
+    assert lamic("clean", "other").exit_code == 0
+    assert lamic("gc", "--dry-run").stdout == "would remove 1 of 2 cache entries\n"
+    assert lamic("gc").stdout == "removed 1 of 2 cache entries: no run holds their results\n"
+    assert lamic("demos", *TOY, "--set", "run.name=third").stdout.count("reused from the stage cache") == 1
