@@ -18,12 +18,15 @@ PART = r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}"
 RUN_NAME = re.compile(rf"{PART}(/{PART})?")
 RULE = ("1-64 letters, digits, '_' or '-', starting with a letter or digit, or a sweep's "
         "<sweep>/<variant>, two such names (no other '/', no '..')")
-# The files lamic writes for a run, besides its artifacts (each stage's output, ``run_files``):
+# The files lamic writes for a run, besides its artifacts (*.h5, ``_run_file``):
 # runs/<run>/'s records (pipeline.experiments.runner._run_records, imports) and reports/<run>/'s
 # metrics and report (the evaluate and report stages).
 RECORDS = ("provenance.json", "config.yaml", "import.json")
 REPORTS = ("metrics.json", "report.md", "report.html")
 SUMMARIES = ("summary.csv", "summary.html")  # reports/<sweep>/ (pipeline.experiments.summary)
+# What a refusal of a run named like a sweep (or the reverse) asks for (``conflict``)
+RUN_NOT_SWEEP = "a run cannot take a sweep's name: give run.name another name"
+SWEEP_NOT_RUN = "a sweep cannot take a run's name: give the sweep another name (name: in the sweep file, or --name)"
 # Prefix of a companion run's artifact among a stage's inputs: "companion:<run name>"
 # (stages.base.Stage.companion_input; the runner hands them over, reports read them).
 COMPANION = "companion:"
@@ -31,7 +34,7 @@ COMPANION = "companion:"
 
 def run_names(base: Path) -> list[str]:
     """The runs whose folders are under ``base`` (runs/ or reports/), sorted: each folder that
-    holds a file lamic writes for a run (``run_files``: an artifact, the run's records, a report),
+    holds a file lamic writes for a run (``_run_file``: an artifact, the run's records, a report),
     and each of its subfolders that does (a sweep's variants), as <sweep>/<variant>.
     runs/.cache/, other dot-folders and names that are no run names are skipped."""
     out = []
@@ -44,20 +47,17 @@ def run_names(base: Path) -> list[str]:
     return out
 
 
-def run_files() -> frozenset[str]:
-    """The names of the files lamic writes directly in a run's folders: every stage's artifact,
-    the run's records and its reports."""
-    from pipeline.stages import PIPELINES  # here: pipeline.stages.base imports this module
-
-    return frozenset({stage.output for stages in PIPELINES.values() for stage in stages} | {*RECORDS, *REPORTS})
+def _run_file(name: str) -> bool:
+    """Whether ``name`` is that of a file lamic writes directly in a run's folders: an artifact
+    (<stage output>.h5), the run's records or its reports."""
+    return name.endswith(".h5") or name in RECORDS or name in REPORTS
 
 
 def _holds_run(folder: Path) -> bool:
     """Whether ``folder`` holds a file lamic writes for a run (by name; a user's own files, a
     lock alone or a sweep's summary make no run)."""
-    names = run_files()
     try:
-        return any(p.name in names and p.is_file() and not p.is_symlink() for p in folder.iterdir())
+        return any(_run_file(p.name) and p.is_file() and not p.is_symlink() for p in folder.iterdir())
     except OSError:
         return False
 
@@ -88,10 +88,6 @@ def conflict(root: Path, run: str) -> str | None:
     if summary:
         return f"{reports / top}: the folder of sweep {top} (its {summary[0]}); {RUN_NOT_SWEEP}"
     return None
-
-
-RUN_NOT_SWEEP = "a run cannot take a sweep's name: give run.name another name"
-SWEEP_NOT_RUN = "a sweep cannot take a run's name: give the sweep another name (name: in the sweep file, or --name)"
 
 
 def plain_run(root: Path, name: str) -> Path | None:

@@ -71,3 +71,14 @@ def test_gc_removes_the_unused_entries_and_keeps_the_used(workdir):
     assert lamic("gc", "--dry-run").stdout == "would remove 1 of 2 cache entries\n"
     assert lamic("gc").stdout == "removed 1 of 2 cache entries: no run holds their results\n"
     assert lamic("demos", *TOY, "--set", "run.name=third").stdout.count("reused from the stage cache") == 1
+
+
+def test_gc_creates_nothing_where_there_is_no_cache_and_leaves_no_lock_folder(unused):
+    root, k = unused
+    shutil.rmtree(root / "runs" / ".cache" / "locks")  # as a cache copied without its locks
+    assert lamic("gc").stdout == "removed 1 of 1 cache entries: no run holds their results\n"
+    assert sorted(p.name for p in (root / "runs" / ".cache").iterdir()) == [k[:2]]  # no locks/ made
+    shutil.rmtree(root / "runs")
+    for args in (["gc"], ["gc", "--dry-run"]):
+        assert lamic(*args).exit_code == 0
+        assert not (root / "runs").exists()

@@ -3,8 +3,8 @@
 A folder under runs/ or reports/ is lamic's only if it holds one of these, each checked by its
 content as well as its name (a user's file called demos.h5 or metrics.json is no mark):
 
-* in runs/<run>/: a sealed artifact (a stage's output, ``<name>.h5``, whose 512-byte user block
-  names the sha256 of the bytes after it, and they hash to it: pipeline.store.userblock), the
+* in runs/<run>/: a sealed artifact (``<name>.h5`` whose 512-byte user block names the sha256
+  of the bytes after it, and they hash to it: pipeline.store.userblock), the
   run's provenance.json (a JSON object with the lamic version and the resolved config), or its
   run lock .lock (a regular file of at most 32 bytes, empty or a pid);
 * in reports/<run>/: its metrics.json (a JSON object with "metrics" and "verdicts", as the
@@ -22,7 +22,7 @@ import os
 import stat
 from pathlib import Path
 
-from pipeline.names import folders, run_files
+from pipeline.names import folders
 
 LOCK = ".lock"
 MAX_RECORD = 1 << 20  # bytes of a JSON mark read; lamic writes some 10 kB
@@ -40,10 +40,9 @@ def lamic_folder(folder: Path) -> bool:
 
 def _marked(folder: Path) -> bool:
     """Whether ``folder`` itself holds a mark (the cheap ones first, the artifacts' hashes last)."""
-    artifacts = {name for name in run_files() if name.endswith(".h5")}
     return (_is_lock(folder / LOCK) or _json_with(folder / "provenance.json", "lamic", "resolved")
             or _json_with(folder / "metrics.json", "metrics", "verdicts") or _summary(folder / "summary.csv")
-            or any(_sealed(folder / name) for name in sorted(artifacts)))
+            or any(_sealed(path) for path in sorted(folder.glob("*.h5"))))
 
 
 def regular_bytes(path: Path, limit: int | None, first: int | None = None) -> bytes | None:
