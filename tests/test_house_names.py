@@ -55,7 +55,7 @@ def tree(built, tmp_path, monkeypatch):
     return tmp_path / "w"
 
 
-@pytest.mark.parametrize("command", [["run"], ["run", "--until", "demos"], ["demos"], ["train-cdmp"]])
+@pytest.mark.parametrize("command", [["run"], ["run", "--until", "demos"], ["demos"], ["demos", "--no-import"], ["train-cdmp"]])
 def test_a_run_named_like_a_sweep_is_refused_before_anything_is_written(tree, command):
     line = refused(tree, *command, *TOY, "--set", "run.name=sw")
     assert line == ("lamic: error: runs/sw: the folder of sweep sw (its variants sw/v1); a run cannot take a sweep's "

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from pipeline import store
 from pipeline.errors import LamicError
+from pipeline.names import conflict
 from pipeline.experiments.layout import Paths
 
 
@@ -40,7 +41,13 @@ def locked(paths: Paths, wait: float | None = None, waiting: Callable[[str], Non
     wrote anything) removes the lock and the folders it created, so a refused command leaves
     nothing behind. The lock is removed while held, so a process that locks a lock file checks
     that the file is still the one under that name, and tries again if not.
+
+    A run whose name collides with a sweep's, or a sweep's variant with a plain run's
+    (pipeline.names.conflict), is refused before the lock creates anything.
     """
+    problem = conflict(paths.root, paths.name)
+    if problem is not None:
+        raise LamicError(f"{problem} (nothing was written)")
     created = [*_missing(paths.runs, paths.root), *_missing(paths.reports, paths.root)]
     fd = _acquire(paths, wait, waiting)
     try:

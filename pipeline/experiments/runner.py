@@ -20,23 +20,21 @@ from __future__ import annotations
 
 import json
 import os
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from pathlib import Path
 
-from pipeline import store
+from pipeline import codehash, store
 from pipeline.config import Config, section_dump
 from pipeline.errors import LamicError, StageOrderError
-from pipeline import codehash
 from pipeline.experiments import cache
 from pipeline.experiments.companions import companions, seed_variant
 from pipeline.experiments.freshness import Status, code_attrs, companion_statuses, stage_status, statuses
 from pipeline.experiments.imports import IMPORT, forget_import, imported_overrides, load, remember_import
 from pipeline.experiments.inputs import external_files, file_hash, input_files, model_file
 from pipeline.experiments.layout import Paths, pipeline_for
-from pipeline.experiments import locks
+from pipeline.experiments.locks import locked
 from pipeline.stages import Stage, StageResult
 from pipeline.stages.base import COMPANION
-from pipeline.names import conflict
 from pipeline.store import Artifact
 
 __all__ = [
@@ -44,18 +42,6 @@ __all__ = [
     "imported_overrides", "input_files", "load", "locked", "model_file", "pipeline_for", "remember_import",
     "run_if_stale", "seed_variant", "stage_status", "statuses",
 ]
-
-
-@contextmanager
-def locked(paths: Paths):
-    """Hold the run's lock (pipeline.experiments.locks.locked), after refusing a run whose name
-    collides with a sweep's, or a sweep's variant with a plain run's (pipeline.names.conflict):
-    refused before the lock creates anything, so the refusal leaves the folders as they were."""
-    problem = conflict(paths.root, paths.name)
-    if problem is not None:
-        raise LamicError(f"{problem} (nothing was written)")
-    with locks.locked(paths):
-        yield
 
 
 def run_if_stale(stage: Stage, config: Config, paths: Paths, config_file: str, *, force: bool = False
