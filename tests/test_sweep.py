@@ -18,6 +18,7 @@ import pytest
 
 from pipeline.experiments import cache
 from pipeline.config import load_config
+from tests import test_sweep_cluster
 from tests.conftest import LAMIC, REPO, SMALL, TOY_CONFIGS
 
 TOY_GRID = ["--grid", "demos.bump=0.03,0.06", "--grid", "demos.duration=0.2,0.3"]
@@ -82,11 +83,28 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_a_sweep_on_a_real_cluster_gives_the_local_clusters_results(root, tmp_path_factory):
+def tls_files(folder: Path) -> dict[str, str]:
+    """A user's TLS credentials for a cluster, as files: one self-signed certificate that is also
+    its own CA (distributed's Security.temporary(), written out)."""
+    from distributed import Security
+
+    made = Security.temporary()
+    files = {"ca": made.tls_ca_file, "cert": made.tls_client_cert, "key": made.tls_client_key}
+    for name, text in files.items():
+        (folder / f"{name}.pem").write_text(text)
+        (folder / f"{name}.pem").chmod(0o600)
+    return {name: str(folder / f"{name}.pem") for name in files}
+
+
+def test_a_sweep_on_a_real_tls_cluster_gives_the_local_clusters_results(root, tmp_path_factory):
+    """--scheduler tls://: the user's certificates from dask's configuration (here its
+    DASK_DISTRIBUTED__COMM__TLS__* environment variables), as README.md says."""
     local = lamic_process(root, *TOY_SWEEP, "--workers", "2")
     assert local.returncode == 0, local.stderr
     other = tmp_path_factory.mktemp("cluster")
     shutil.copytree(root / "configs", other / "configs")
+    tls = tls_files(tmp_path_factory.mktemp("tls"))
+    credentials = ["--tls-ca-file", tls["ca"], "--tls-cert", tls["cert"], "--tls-key", tls["key"]]
     port = _free_port()
     dask = str(Path(sys.executable).parent / "dask")  # the `dask` command of this environment
     started = []
@@ -94,18 +112,24 @@ def test_a_sweep_on_a_real_cluster_gives_the_local_clusters_results(root, tmp_pa
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
     try:
         # --no-dashboard leaves the scheduler's HTTP server on :8787 (all interfaces): a free loopback port instead
-        started.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
-                                         "--dashboard-address", "127.0.0.1:0"], **quiet))
-        address = f"tcp://127.0.0.1:{port}"
+        started.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--protocol", "tls",
+                                         *credentials, "--no-dashboard", "--dashboard-address", "127.0.0.1:0"], **quiet))
+        address = f"tls://127.0.0.1:{port}"
         for _ in range(2):
-            started.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard"], **quiet))
-        from dask.distributed import Client
+            started.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard", *credentials], **quiet))
+        from dask.distributed import Client, Security
 
-        with Client(address, timeout="60s") as client:
+        security = Security(tls_ca_file=tls["ca"], tls_client_cert=tls["cert"], tls_client_key=tls["key"], require_encryption=True)
+        with Client(address, security=security, timeout="60s") as client:
             client.wait_for_workers(2, timeout=60)
-        remote = lamic_process(other, *TOY_SWEEP, "--scheduler", address)
+        without = lamic_process(other, *TOY_SWEEP, "--scheduler", address,
+                                env={k: v for k, v in os.environ.items() if not k.startswith("DASK_DISTRIBUTED__COMM__TLS")})
+        assert without.returncode == 2 and "a tls:// scheduler needs your certificates" in without.stderr, without.stderr
+        user = {"DASK_DISTRIBUTED__COMM__TLS__CA_FILE": tls["ca"], "DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT": tls["cert"],
+                "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY": tls["key"]}
+        remote = lamic_process(other, *TOY_SWEEP, "--scheduler", address, env={**os.environ, **user})
         assert remote.returncode == 0, remote.stderr
-        assert "on tcp://127.0.0.1" in remote.stdout
+        assert f"on {address}" in remote.stdout
     finally:
         for proc in reversed(started):
             proc.terminate()
@@ -150,61 +174,26 @@ def test_a_sweep_killed_half_way_computes_only_the_missing_variants_when_rerun(r
     assert metrics(root, "k6") == metrics(whole, "k6") and len(metrics(whole, "k6")) == 6
 
 
-DASHBOARD_PORT = 8787  # Dask's default for the scheduler's HTTP server (Scheduler's default_port)
-
-
-@pytest.fixture
-def dashboard_port_busy():
-    """Port 8787 held on 127.0.0.1 for the test, as another Dask cluster on the machine would hold it
-    (if something holds it already, it is busy as it is)."""
-    with socket.socket() as held:
-        try:
-            held.bind(("127.0.0.1", DASHBOARD_PORT))
-            held.listen(1)
-        except OSError:
-            pass
-        yield
-
-
-def test_the_local_cluster_starts_no_dashboard_and_warns_of_nothing_when_8787_is_busy(dashboard_port_busy):
-    import http.client
-    import warnings
-
-    from pipeline.experiments import sweep
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        cluster = sweep.local_cluster(1)
-    try:
-        assert [str(w.message) for w in caught] == []
-        # the scheduler's HTTP server cannot be switched off; it sits on a free loopback port, serving nothing
-        server = cluster.scheduler.services["dashboard"]
-        assert server.address == "127.0.0.1" and server.port not in (0, DASHBOARD_PORT)
-        for page in ("/status", "/info/main/workers.html", "/health", "/metrics"):
-            connection = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)  # no proxy
-            try:
-                connection.request("GET", page)
-                assert connection.getresponse().status == 404, page
-            finally:
-                connection.close()
-    finally:
-        cluster.close()
+DASHBOARD_PORT = test_sweep_cluster.DASHBOARD_PORT
+dashboard_port_busy = test_sweep_cluster.dashboard_port_busy  # the fixture: port 8787 held, as another cluster would
 
 
 def test_a_failing_variant_is_reported_the_others_complete_and_the_sweep_exits_1(root, dashboard_port_busy):
     # with 8787 busy (another sweep's cluster), as on the machine where Dask's warning about it
     # was stderr's last line: lamic's summary must be, and nothing of a dashboard may reach stderr
-    args = ["sweep", "--config", "configs/toy.yaml", "--grid", "demos.duration=0.2,-1.0,0.3", "--until", "evaluate",
+    # a margin that every rollout leaves at its first step: a valid config whose variant fails as it runs
+    # (an invalid one is refused before the cluster starts: tests/test_sweep_validation.py)
+    args = ["sweep", "--config", "configs/toy.yaml", "--grid", "train_cdmp.divergence_margin=1.0,1e-6,2.0", "--until", "evaluate",
             "--name", "bad", "--workers", "2"]
     result = lamic_process(root, *args)
     assert result.returncode == 1
-    assert "lamic: variant bad/duration_m1-s0 failed: " in result.stderr and "demos.duration" in result.stderr
+    assert "lamic: variant bad/divergence_margin_1em06-s0 failed: train-cdmp: " in result.stderr and "diverged" in result.stderr
     assert result.stderr.strip().splitlines()[-1] == "lamic: 1 of 3 variants failed"
     assert str(DASHBOARD_PORT) not in result.stderr and "Warning" not in result.stderr, result.stderr
-    assert sorted(metrics(root, "bad")) == ["duration_0p2-s0", "duration_0p3-s0"]
+    assert sorted(metrics(root, "bad")) == ["divergence_margin_1-s0", "divergence_margin_2-s0"]
     table = pd.read_csv(root / "reports" / "bad" / "summary.csv")
-    failed = table[table["variant"] == "duration_m1-s0"]
-    assert len(table) == 3 and failed["status"].item() == "failed" and "demos.duration" in failed["error"].item()
+    failed = table[table["variant"] == "divergence_margin_1em06-s0"]
+    assert len(table) == 3 and failed["status"].item() == "failed" and "diverged" in failed["error"].item()
 
 
 def test_an_arm_sweep_of_obstacle_positions_computes_demos_fit_and_fuse_once(root):

@@ -36,7 +36,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.stats import t as student_t
 
-from pipeline.errors import LamicError
 from pipeline.provenance import commit, machine, now
 
 if TYPE_CHECKING:
@@ -148,17 +147,15 @@ def document(samples: dict[int, dict[str, float]], configs: list[str], params: d
     }
 
 
+MAX_SEEDS = 100  # a baseline's seeds: each is a whole run of every config
+
+
 def seed_list(text: str) -> list[int]:
-    """The seeds of `lamic baseline --seeds`: '0-4' or '0,2,7' (or a mix), 2 to 100 distinct."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        low, dash, high = part.strip().partition("-")
-        if not low.isdigit() or (dash and not high.isdigit()):
-            raise LamicError(f"--seeds {text!r}: expected seeds such as 0-4 or 0,2,7")
-        seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
-    if len(set(seeds)) != len(seeds) or not 2 <= len(seeds) <= 100:
-        raise LamicError(f"--seeds {text!r}: expected 2 to 100 distinct seeds")
-    return seeds
+    """The seeds of `lamic baseline --seeds`: '0-4' or '0,2,7' (or a mix), 2 to MAX_SEEDS distinct,
+    through the one seed-range parser (pipeline.experiments.seed_range)."""
+    from pipeline.experiments import seed_range
+
+    return list(seed_range.parse(text, "--seeds", least=2, most=MAX_SEEDS))
 
 
 def write(config_file: Path, sets: list[str], seeds: list[int], out: Path, made_at: str, *, quiet: bool,

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.errors import LamicError
+from pipeline.experiments import seed_range
 
 MAX_VARIANTS = 100_000
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]{0,63}")
@@ -70,6 +71,7 @@ class Sweep:
     zipped: dict = field(default_factory=dict)
     seeds: tuple[int, ...] = (0,)
     until: str | None = None
+    until_from: str = "--until"  # where ``until`` was given, for a refusal: the option or the sweep file
     metrics: tuple[str, ...] = ()  # the metrics the summary's figures show (all that vary if empty)
     source: str = "the command line"
 
@@ -99,6 +101,26 @@ class Sweep:
                 overrides = (*self.sets, *swept, f"run.seed={seed}", f"run.name={self.name}/{variant}", alone)
                 out.append(Variant(self.name, variant, _shown(row), seed, overrides))
         return out
+
+
+def validated(sweep: Sweep) -> list[Variant]:
+    """Every variant, once each one's config loads and validates and ``until`` is a stage of its
+    pipeline: a sweep is refused as one line, before any cluster starts or any file is written,
+    rather than failing variant by variant."""
+    from pipeline.config import load_config
+    from pipeline.experiments import runner
+
+    variants = sweep.variants()
+    for variant in variants:
+        try:
+            config = load_config(sweep.base, list(variant.overrides))
+        except LamicError as err:
+            raise LamicError(f"sweep {sweep.name}, variant {variant.name}: {err}") from None
+        stages = list(runner.pipeline_for(config))
+        if sweep.until is not None and sweep.until not in stages:
+            raise LamicError(f"{sweep.until_from} {sweep.until!r}: not a stage of the {config.kind} pipeline of {sweep.base.name}; "
+                             f"its stages are {', '.join(stages)}")
+    return variants
 
 
 def _shown(row: dict) -> dict:
@@ -131,6 +153,9 @@ def read(path: Path) -> Sweep:
         raise LamicError(f"{path}: metrics: expected a list of metric names (those of reports/<run>/metrics.json)")
     if not isinstance(raw.get("base"), str):
         raise LamicError(f"{path}: base: expected the path of a config file (relative to the sweep file)")
+    until = raw.get("until")
+    if until is not None and not isinstance(until, str):
+        raise LamicError(f"{path}: until: expected the name of a stage, such as evaluate")
     sets = raw.get("set", [])
     if isinstance(sets, dict):
         sets = [f"{key}={json.dumps(value)}" for key, value in sets.items()]
@@ -150,8 +175,9 @@ def read(path: Path) -> Sweep:
         sets=tuple(sets),
         grid=_value_lists(raw.get("grid", {}), f"{path}: grid"),
         zipped=zipped,
-        seeds=tuple(_seeds(raw.get("seeds", [0]), f"{path}: seeds")),
-        until=raw.get("until"),
+        seeds=seed_range.parse(raw.get("seeds", [0]), f"{path}: seeds", most=MAX_VARIANTS),
+        until=until,
+        until_from=f"{path}: until",
         metrics=tuple(metrics),
         source=str(path),
     ))
@@ -166,7 +192,7 @@ def from_options(config: Path, name: str, grid: list[str], zipped: list[str], se
         sets=tuple(sets),
         grid=_value_lists(_option_lists(grid, "--grid"), "--grid"),
         zipped=_value_lists(_option_lists(zipped, "--zip"), "--zip"),
-        seeds=tuple(_seeds(seeds, "--seeds")) if seeds else (0,),
+        seeds=seed_range.parse(seeds, "--seeds", most=MAX_VARIANTS) if seeds else (0,),
         until=until,
     ))
 
@@ -186,6 +212,10 @@ def checked(sweep: Sweep) -> Sweep:
     overlap = set(sweep.grid) & set(sweep.zipped)
     if overlap:
         raise LamicError(f"{where}: key {sorted(overlap)[0]!r} is both in the grid and zipped")
+    keys = sorted([*sweep.grid, *sweep.zipped])
+    for whole, part in zip(keys, keys[1:]):  # sorted, a key is followed by the keys inside it
+        if part.startswith(whole + "."):
+            raise LamicError(f"{where}: keys {whole!r} and {part!r} overlap ({part} is part of {whole}); sweep one of them")
     if any(key.split(".")[0] == "run" for key in [*sweep.grid, *sweep.zipped]):
         raise LamicError(f"{where}: run.* cannot be swept: the sweep sets each variant's run.name, and its seeds are `seeds`")
     return sweep
@@ -219,6 +249,8 @@ def _option_lists(items: list[str], option: str) -> dict[str, list]:
             values = parse_yaml(parts[0], f"{option} {key}")
         else:
             values = [parse_yaml(part, f"{option} {key}") for part in parts]
+        if key.strip() in out:  # a second value list would silently replace the first
+            raise LamicError(f"{option} {key.strip()}: given twice; give all its values in one {option} {key.strip()}=v1,v2")
         out[key.strip()] = values
     return out
 
@@ -233,22 +265,6 @@ def _split(text: str) -> list[str]:
             parts.append(text[start:i])
             start = i + 1
     return [p.strip() for p in [*parts, text[start:]]]
-
-
-def _seeds(raw, where: str) -> list[int]:
-    if isinstance(raw, str):
-        seeds = []
-        for part in raw.split(","):
-            low, dash, high = part.strip().partition("-")
-            if not low.isdigit() or (dash and not high.isdigit()):
-                raise LamicError(f"{where}: {raw!r}: expected seeds such as 0-4 or 0,2,7")
-            seeds += list(range(int(low), int(high) + 1)) if dash else [int(low)]
-        raw = seeds
-    if not (isinstance(raw, list) and raw and all(type(s) is int and 0 <= s < 2**63 for s in raw)):
-        raise LamicError(f"{where}: expected a list of seeds (integers >= 0), or a range such as 0-4")
-    if len(set(raw)) < len(raw):
-        raise LamicError(f"{where}: a seed is given twice")
-    return raw
 
 
 def _readable(keys: list[str], row: dict) -> str:
@@ -325,23 +341,33 @@ def plan(sweep: Sweep, root: Path) -> list[tuple[Variant, dict[str, str]]]:
 
 
 def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int | None = None,
-        on_done: Callable[[Variant, dict, int, int, float], None] | None = None) -> list[tuple[Variant, dict]]:
+        on_done: Callable[[Variant, dict, int, int, float], None] | None = None,
+        variants: list[Variant] | None = None) -> list[tuple[Variant, dict]]:
     """Run every variant on Dask, in the order they finish; ``on_done(variant, record, done,
     total, eta_seconds)`` after each, and a progress bar of the variants done with its ETA on a
     terminal (pipeline.progress). ``scheduler`` is the address of an existing cluster; without
     it, a LocalCluster of ``workers`` (default: one per core) single-threaded worker processes is
-    started and stopped."""
-    from dask.distributed import Client, as_completed
+    started and stopped (pipeline.experiments.sweep_cluster). ``variants``: those of
+    ``validated(sweep)``, if the caller has them. On Ctrl-C the local cluster is stopped at once,
+    its workers' unfinished writes removed, and the KeyboardInterrupt goes on to the caller."""
+    from dask.distributed import as_completed
 
     from pipeline import progress
+    from pipeline.experiments import sweep_cluster
 
-    variants = sweep.variants()
+    variants = validated(sweep) if variants is None else variants
     root = Path(root).resolve()
     _refuse_run_folder(root, sweep.name)
-    cluster = None
-    if scheduler is None:
-        cluster = local_cluster(workers or os.cpu_count() or 1)
-    client = Client(cluster if cluster is not None else scheduler, timeout="30s")
+    if scheduler is not None:
+        sweep_cluster.checked_address(scheduler)
+    cluster = sweep_cluster.local_cluster(workers or os.cpu_count() or 1) if scheduler is None else None
+    try:
+        client = sweep_cluster.connect(cluster, scheduler)
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
+    futures = {}
     results = []
     try:
         started = time.perf_counter()
@@ -359,28 +385,14 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
             if on_done is not None:
                 elapsed = time.perf_counter() - started
                 on_done(variant, record, done, len(variants), elapsed / done * (len(variants) - done))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    except BaseException:  # Ctrl-C, or a failure of the client: no task may go on writing
+        folders = [root / "runs" / sweep.name, root / "reports" / sweep.name, root / "runs" / ".cache"]
+        sweep_cluster.stop_now(client, cluster, futures, folders)
+        raise
+    client.close()
+    if cluster is not None:
+        cluster.close()
     return results
-
-
-def local_cluster(workers: int):
-    """A LocalCluster of ``workers`` single-threaded worker processes, with no dashboard.
-
-    LocalCluster's dashboard_address=None keeps only the Bokeh dashboard off: the scheduler starts
-    its HTTP server all the same (info pages, Prometheus, proxy), on Scheduler's default port 8787,
-    and where another cluster holds 8787 it warns on the user's stderr and takes another. Here that
-    server gets no routes and an OS-chosen loopback port, so it serves nothing and clashes with
-    nothing. The routes are read from dask's config while the scheduler starts, hence the ``with``.
-    """
-    import dask
-    from dask.distributed import LocalCluster
-
-    with dask.config.set({"distributed.scheduler.http.routes": []}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
 
 
 def _refuse_run_folder(root: Path, name: str) -> None:

@@ -22,7 +22,8 @@ def plan_for(file: Path | None, config: Path | None, grid: list[str], zipped: li
         raise LamicError("give a sweep file, or --config with --grid/--zip/--seeds, not both")
     if file is not None:
         plan = sweep.read(file)
-        plan = dataclasses.replace(plan, name=name or plan.name, sets=(*plan.sets, *sets), until=until or plan.until)
+        plan = dataclasses.replace(plan, name=name or plan.name, sets=(*plan.sets, *sets), until=until or plan.until,
+                                   until_from="--until" if until else plan.until_from)
         return sweep.checked(plan)
     if config is not None:
         from pipeline.config import load_config
@@ -33,7 +34,9 @@ def plan_for(file: Path | None, config: Path | None, grid: list[str], zipped: li
 
 
 def dry_run(plan: sweep.Sweep, root: Path) -> list[str]:
-    """A line per variant saying what it would compute, and a count; runs nothing."""
+    """A line per variant saying what it would compute, and a count; runs nothing. A sweep that
+    would be refused (sweep.validated) is refused here too."""
+    sweep.validated(plan)
     todo = sweep.plan(plan, root)
     out = []
     for variant, stages in todo:
@@ -53,12 +56,16 @@ def run(plan: sweep.Sweep, root: Path, *, scheduler: str | None, workers: int | 
     from pipeline.experiments import summary
 
     progress.enabled = say is not None
-    variants = plan.variants()
+    variants = sweep.validated(plan)  # before any line: a refused sweep is one line
+    if scheduler is not None:  # its address and the user's certificates, before the first line too
+        from pipeline.experiments import sweep_cluster
+
+        sweep_cluster.security_for(sweep_cluster.checked_address(scheduler))
     if say is not None:
         where = scheduler or f"a local cluster of {workers or os.cpu_count()} worker process(es)"
         say(f"sweep {plan.name}: {len(variants)} variants of {plan.base} on {where}")
     on_done = None if say is None else lambda *args: say(progress_line(*args))
-    results = sweep.run(plan, root, scheduler=scheduler, workers=workers, on_done=on_done)
+    results = sweep.run(plan, root, scheduler=scheduler, workers=workers, on_done=on_done, variants=variants)
     order = {v.run: i for i, v in enumerate(variants)}
     results.sort(key=lambda item: order[item[0].run])
     csv_path, html_path = summary.write(root, plan.name, sweep.variants_table(results), list(plan.metrics))
