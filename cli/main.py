@@ -310,7 +310,7 @@ def sweep_command(
     name: Annotated[str | None, typer.Option("--name", metavar="NAME", help="The sweep's name: runs/NAME/<variant>/ (default: the sweep file's name, or the config's run.name-sweep).")] = None,
     set_: SetOption = None,
     until: Annotated[StageName | None, typer.Option("--until", metavar="STAGE", help="The last stage of every variant (default: the sweep file's until, or the whole pipeline).")] = None,
-    scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="An existing Dask scheduler, e.g. tcp://10.0.0.5:8786, whose workers have lamic installed and see this runs/ folder.")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", metavar="ADDRESS", help="An existing Dask scheduler, tcp://HOST:PORT or tls://HOST:PORT (with your certificates from dask's config, e.g. DASK_DISTRIBUTED__COMM__TLS__CA_FILE, ..._CLIENT__CERT and ..._CLIENT__KEY), whose workers have lamic installed and see this runs/ folder; refused if it does not answer within 10 s.")] = None,
     workers: Annotated[int | None, typer.Option("--workers", metavar="N", min=1, help="Worker processes of the local cluster (default: one per core).")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", "-n", help="List the variants and what each would compute; run nothing.")] = False,
     quiet: QuietOption = False,

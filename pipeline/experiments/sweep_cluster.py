@@ -193,22 +193,24 @@ def stop_now(client, cluster, futures, folders: list[Path]) -> None:
     """After a Ctrl-C: kill the local cluster's workers where they stand, forget the tasks, close
     the cluster, and remove the temp files (``*.tmp-<pid>``, the stage cache's ``tmp-<pid>-*``)
     of the writes the killed workers were making, under ``folders``. distributed's logging is
-    silenced meanwhile: a cluster closed under its running tasks warns of every one of them."""
+    silenced meanwhile (a cluster closed under its running tasks warns of every one of them), and
+    a second Ctrl-C is held until the cluster is down."""
     from pipeline.store import TMP_MARK
 
     logging.disable(logging.CRITICAL)
     try:
-        pids = [] if cluster is None else [nanny.pid for nanny in list(cluster.workers.values()) if nanny.pid]
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        client.cancel(list(futures), force=True)
-        client.close(timeout=CONNECT_TIMEOUT)
-        if cluster is not None:
-            cluster.close(timeout=CONNECT_TIMEOUT)
-        _remove_temp_files(folders, [f"{TMP_MARK}{pid}" for pid in pids], [f"tmp-{pid}-" for pid in pids])
+        with _sigint_blocked():
+            pids = [] if cluster is None else [nanny.pid for nanny in list(cluster.workers.values()) if nanny.pid]
+            for pid in pids:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            client.cancel(list(futures), force=True)
+            client.close(timeout=CONNECT_TIMEOUT)
+            if cluster is not None:
+                cluster.close(timeout=CONNECT_TIMEOUT)
+            _remove_temp_files(folders, [f"{TMP_MARK}{pid}" for pid in pids], [f"tmp-{pid}-" for pid in pids])
     finally:
         logging.disable(logging.NOTSET)
 
