@@ -9,8 +9,10 @@ written by the runner). The variant's name is made of its swept values, e.g.
 ``position0_0p41-position2_0p15-s1``.
 
 The variants are tasks on a Dask cluster: by default a LocalCluster with one single-threaded worker
-process per core, or an existing cluster (``scheduler``) whose workers have lamic installed and
-see the same runs/ folder. Each task brings its variant up to date through the runner, so a rerun
+process per core, over TLS with credentials of its own, or an existing cluster (``scheduler``)
+whose workers have lamic installed and see the same runs/ folder (pipeline.experiments.sweep_cluster).
+Every variant's config is validated before the cluster starts (``validated``): a sweep with a bad
+key, value or ``until`` is refused as a whole, in one line, with nothing written. Each task brings its variant up to date through the runner, so a rerun
 computes only what is stale or missing, and a sweep stopped half-way resumes where it stopped.
 
 Work shared between variants is done once through the stage cache (pipeline.experiments.cache), not through
@@ -18,8 +20,8 @@ the task graph: a stage's key is known only once its inputs exist, the cache's p
 the first worker compute and the others wait and reuse, and the same sharing then holds between
 sweeps and plain `lamic run`s. A sweep over obstacle positions computes demos, fit and fuse once.
 
-A variant that fails (a refused value, a divergence) is reported with its error; the others go
-on. Companion runs are switched off in a variant (report.seeds=[] for the arm, report.setups=[]
+A variant that fails as it runs (a divergence, a refused artifact) is reported with its error; the
+others go on. Companion runs are switched off in a variant (report.seeds=[] for the arm, report.setups=[]
 for the toy): the sweep's own seeds are the replicates, and a companion shared by concurrent
 variants would be written by several of them at once.
 """
@@ -360,16 +362,12 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
     _refuse_run_folder(root, sweep.name)
     if scheduler is not None:
         sweep_cluster.checked_address(scheduler)
-    cluster = sweep_cluster.local_cluster(workers or os.cpu_count() or 1) if scheduler is None else None
-    try:
-        client = sweep_cluster.connect(cluster, scheduler)
-    except BaseException:
-        if cluster is not None:
-            cluster.close()
-        raise
+    cluster = client = None
     futures = {}
     results = []
     try:
+        cluster = sweep_cluster.local_cluster(workers or os.cpu_count() or 1) if scheduler is None else None
+        client = sweep_cluster.connect(cluster, scheduler)
         started = time.perf_counter()
         futures = {client.submit(run_variant, str(root), str(sweep.base), v.overrides, sweep.until,
                                  key=f"lamic-{v.run}-{os.getpid()}-{time.time_ns()}", pure=False): v for v in variants}
@@ -385,7 +383,7 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
             if on_done is not None:
                 elapsed = time.perf_counter() - started
                 on_done(variant, record, done, len(variants), elapsed / done * (len(variants) - done))
-    except BaseException:  # Ctrl-C, or a failure of the client: no task may go on writing
+    except BaseException:  # Ctrl-C, a refused scheduler, a failure of the client: no task may go on writing
         folders = [root / "runs" / sweep.name, root / "reports" / sweep.name, root / "runs" / ".cache"]
         sweep_cluster.stop_now(client, cluster, futures, folders)
         raise

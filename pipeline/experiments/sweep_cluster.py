@@ -66,14 +66,17 @@ def local_cluster(workers: int):
 
     security = Security.temporary()
     routes = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
-    with dask.config.set(routes), _sigint_blocked():
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               protocol="tls://", security=security, dashboard_address=None,
-                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+    cluster = None
     try:
+        with dask.config.set(routes):
+            with _sigint_blocked():  # a Ctrl-C meanwhile is raised as it ends, the cluster up: closed below
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       protocol="tls://", security=security, dashboard_address=None,
+                                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
         cluster.sync(_stop_http, cluster.scheduler)
     except BaseException:
-        cluster.close()
+        if cluster is not None:
+            stop_now(None, cluster, {}, [])
         raise
     return cluster
 
@@ -190,7 +193,8 @@ def _answers(address: str, security) -> None:
 
 
 def stop_now(client, cluster, futures, folders: list[Path]) -> None:
-    """After a Ctrl-C: kill the local cluster's workers where they stand, forget the tasks, close
+    """After a Ctrl-C (or any failure with a cluster up; ``client`` and ``cluster`` may be None):
+    kill the local cluster's workers where they stand, forget the tasks, close
     the cluster, and remove the temp files (``*.tmp-<pid>``, the stage cache's ``tmp-<pid>-*``)
     of the writes the killed workers were making, under ``folders``. distributed's logging is
     silenced meanwhile (a cluster closed under its running tasks warns of every one of them), and
@@ -206,8 +210,9 @@ def stop_now(client, cluster, futures, folders: list[Path]) -> None:
                     os.kill(pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
-            client.cancel(list(futures), force=True)
-            client.close(timeout=CONNECT_TIMEOUT)
+            if client is not None:
+                client.cancel(list(futures), force=True)
+                client.close(timeout=CONNECT_TIMEOUT)
             if cluster is not None:
                 cluster.close(timeout=CONNECT_TIMEOUT)
             _remove_temp_files(folders, [f"{TMP_MARK}{pid}" for pid in pids], [f"tmp-{pid}-" for pid in pids])
