@@ -28,6 +28,14 @@ def alive_in_group(group: int) -> list[str]:
     return out
 
 
+def ignores_sigint(pid: int) -> bool:
+    """Whether process ``pid`` ignores SIGINT (its SigIgn mask in /proc, Linux)."""
+    for line in open(f"/proc/{pid}/status").read().splitlines():
+        if line.startswith("SigIgn:"):
+            return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
+    return False
+
+
 def temp_files(root) -> list[str]:
     runs = [str(p) for sub in ("runs", "reports") if (root / sub).is_dir() for p in (root / sub).rglob(f"*{TMP_MARK}*")]
     cache = [str(p) for p in (root / "runs" / ".cache").glob("tmp-*")] if (root / "runs" / ".cache").is_dir() else []
@@ -43,6 +51,8 @@ def test_ctrl_c_of_a_sweep_is_one_line_exit_130_no_temp_file_and_no_process_left
     try:
         wait_for(marker, proc, 120)  # a worker is half-way through writing a variant's demos.h5
         assert [p.name for p in (workdir / "runs" / "ctrl").glob(f"*/demos.h5{TMP_MARK}*")]
+        children = psutil.Process(proc.pid).children(recursive=True)
+        assert children and all(ignores_sigint(child.pid) for child in children)  # the workers leave Ctrl-C to lamic
         os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the sweep and its workers
         _, err = proc.communicate(timeout=120)
     finally:

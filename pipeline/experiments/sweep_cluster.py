@@ -17,7 +17,8 @@ time, and shut down whole on Ctrl-C.
 * On Ctrl-C (``stop_now``) the local workers are killed rather than asked to finish their tasks,
   and the temp files of the writes they were making are removed. The workers never see the
   Ctrl-C themselves: the terminal sends SIGINT to the whole foreground process group, so the
-  worker processes are started with SIGINT blocked, and only the lamic process handles it.
+  worker processes are started with SIGINT ignored (a disposition a child process inherits), and
+  only the lamic process handles it.
 """
 
 from __future__ import annotations
@@ -58,8 +59,9 @@ def local_cluster(workers: int):
     (LocalCluster's dashboard_address=None keeps only the Bokeh dashboard off: the server would
     otherwise take port 8787, warn on the user's stderr where another cluster holds it, and serve
     info pages and metrics), then stopped; so are the workers' (``_NoHttp``). The worker processes
-    start with SIGINT blocked (``_sigint_blocked``): the mask is inherited by the threads and
-    processes started under it, and a Ctrl-C during the start is delivered once it is lifted.
+    start with SIGINT ignored (``_sigint_ignored``; a signal mask would not do: Python's
+    subprocesses start with an empty one), so a Ctrl-C in the second the cluster takes to start
+    is ignored too; once it is up, Ctrl-C stops the sweep (``stop_now``).
     """
     import dask
     from dask.distributed import LocalCluster, Security
@@ -69,7 +71,7 @@ def local_cluster(workers: int):
     cluster = None
     try:
         with dask.config.set(routes):
-            with _sigint_blocked():  # a Ctrl-C meanwhile is raised as it ends, the cluster up: closed below
+            with _sigint_ignored():
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                        protocol="tls://", security=security, dashboard_address=None,
                                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
@@ -82,14 +84,18 @@ def local_cluster(workers: int):
 
 
 @contextmanager
-def _sigint_blocked():
-    """SIGINT blocked in this thread, and so in every thread and process started meanwhile (the
-    cluster's event loop, its worker processes); a SIGINT that arrives is held until the end."""
-    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+def _sigint_ignored():
+    """SIGINT ignored by this process, and so by every process it starts meanwhile (they inherit
+    the disposition, and Python keeps an ignored SIGINT ignored); only from the main thread,
+    where Python lets a program set a signal's handler."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)
+        signal.signal(signal.SIGINT, before)
 
 
 async def _stop_http(server) -> None:
@@ -198,12 +204,12 @@ def stop_now(client, cluster, futures, folders: list[Path]) -> None:
     the cluster, and remove the temp files (``*.tmp-<pid>``, the stage cache's ``tmp-<pid>-*``)
     of the writes the killed workers were making, under ``folders``. distributed's logging is
     silenced meanwhile (a cluster closed under its running tasks warns of every one of them), and
-    a second Ctrl-C is held until the cluster is down."""
+    a second Ctrl-C is ignored until the cluster is down: the command is ending already."""
     from pipeline.store import TMP_MARK
 
     logging.disable(logging.CRITICAL)
     try:
-        with _sigint_blocked():
+        with _sigint_ignored():
             pids = [] if cluster is None else [nanny.pid for nanny in list(cluster.workers.values()) if nanny.pid]
             for pid in pids:
                 try:
