@@ -5,6 +5,9 @@ of a bug (INPUT_ERRORS: a file that cannot be read, text that is not UTF-8, ...)
 ``lamic: error: <one line>``; the numerical warnings that preceded it are appended to that line
 (Warnings) instead of printed before it; Ctrl-C exits 130. Any other exception is a bug and keeps
 its traceback.
+
+``OneLineUsage``: click's usage errors (an unknown option, a value outside its choices such as
+``--until evaluat``) as the same one line and exit 2, in place of click's usage block.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ import warnings
 from pathlib import Path
 
 import typer
+# typer (0.29) parses with its own copy of click: its usage errors are these classes, not click's
+from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
 from pipeline.errors import LamicError
 from pipeline.experiments.messages import MAX_ERROR, one_line  # noqa: F401  (MAX_ERROR: tests read the limit here)
@@ -145,3 +150,23 @@ def guarded(fn):
         return result
 
     return wrapper
+
+
+class OneLineUsage(ClickException):
+    """A usage error of click's, shown as lamic's one line (exit 2) naming the command and its --help.
+    ``lamic`` alone (NoArgsIsHelpError) still prints the help."""
+
+    exit_code = 2
+
+    def __init__(self, err: UsageError):
+        ctx = err.ctx
+        command = "lamic" if ctx is None or ctx.parent is None else f"lamic {ctx.info_name}"
+        super().__init__(one_line(f"{command}: {err.format_message()} (see {command} --help)"))
+
+    def show(self, file=None) -> None:
+        typer.echo(f"lamic: error: {self.message}", err=True)
+
+
+def one_line_usage(err: UsageError) -> ClickException:
+    """The error to raise for a usage error: help asked for by giving no arguments stays as it is."""
+    return err if isinstance(err, NoArgsIsHelpError) else OneLineUsage(err)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import typer
 
+from cli.guard import UsageError, one_line_usage
 from pipeline.experiments.layout import stage_order
 from pipeline.stages import PIPELINES
 
@@ -62,9 +63,23 @@ def _unbroken_hyphens() -> None:
 
 
 class Group(typer.core.TyperGroup):
+    """lamic's command group: its help unbroken at hyphens, its usage errors one line (cli.guard)."""
+
     def format_help(self, ctx, formatter) -> None:
         _unbroken_hyphens()
         super().format_help(ctx, formatter)
+
+    def make_context(self, *args, **kwargs):
+        try:
+            return super().make_context(*args, **kwargs)
+        except UsageError as err:
+            raise one_line_usage(err) from None
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except UsageError as err:  # a subcommand's options, or no such command
+            raise one_line_usage(err) from None
 
 
 # The command list of `lamic --help`: a one-line summary per command, a stage's after the
