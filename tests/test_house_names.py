@@ -23,7 +23,7 @@ def refused(root, *args) -> str:
     """A command that must be refused: one line, exit 2, nothing under root created or changed."""
     before = everything(root)
     result = lamic(*args)
-    assert result.exit_code == 2, result.stdout + result.stderr
+    assert result.exit_code == 2 and result.stdout == "", result.stdout + result.stderr
     assert result.stderr.startswith("lamic: error: ") and result.stderr.count("\n") == 1, result.stderr
     assert everything(root) == before
     return result.stderr
@@ -82,8 +82,9 @@ def test_a_sweep_named_like_a_plain_run_is_refused_before_its_cluster(tree):
         sweep._refuse_run_folder(tree.resolve(), "plain")
     sweep._refuse_run_folder(tree.resolve(), "sw")  # a sweep's own folder: its rerun goes on
     sweep._refuse_run_folder(tree.resolve(), "new")
-    line = refused(tree, "sweep", *TOY, "--name", "plain", "--seeds", "0,1", "--quiet")
-    assert line.startswith("lamic: error: runs/plain: the folder of run plain; a sweep cannot take a run's name")
+    for extra in (["--quiet"], [], ["--dry-run"]):  # no first line before the refusal, and the dry run refuses too
+        line = refused(tree, "sweep", *TOY, "--name", "plain", "--seeds", "0,1", *extra)
+        assert line.startswith("lamic: error: runs/plain: the folder of run plain; a sweep cannot take a run's name")
     assert everything(tree) == before
 
 

@@ -105,13 +105,14 @@ class Sweep:
         return out
 
 
-def validated(sweep: Sweep) -> list[Variant]:
+def validated(sweep: Sweep, root: Path) -> list[Variant]:
     """Every variant, once each one's config loads and validates and ``until`` is a stage of its
-    pipeline: a sweep is refused as one line, before any cluster starts or any file is written,
-    rather than failing variant by variant."""
+    pipeline, and the sweep's name is no plain run's under ``root``: a sweep is refused as one
+    line, before any cluster starts or any file is written, rather than failing variant by variant."""
     from pipeline.config import load_config
     from pipeline.experiments import runner
 
+    _refuse_run_folder(Path(root).resolve(), sweep.name)
     variants = sweep.variants()
     for variant in variants:
         try:
@@ -350,16 +351,15 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
     terminal (pipeline.progress). ``scheduler`` is the address of an existing cluster; without
     it, a LocalCluster of ``workers`` (default: one per core) single-threaded worker processes is
     started and stopped (pipeline.experiments.sweep_cluster). ``variants``: those of
-    ``validated(sweep)``, if the caller has them. On Ctrl-C the local cluster is stopped at once,
+    ``validated(sweep, root)``, if the caller has them. On Ctrl-C the local cluster is stopped at once,
     its workers' unfinished writes removed, and the KeyboardInterrupt goes on to the caller."""
     from dask.distributed import as_completed
 
     from pipeline import progress
     from pipeline.experiments import sweep_cluster
 
-    variants = validated(sweep) if variants is None else variants
+    variants = validated(sweep, root) if variants is None else variants
     root = Path(root).resolve()
-    _refuse_run_folder(root, sweep.name)
     if scheduler is not None:
         sweep_cluster.checked_address(scheduler)
     cluster = client = None

@@ -36,7 +36,7 @@ def plan_for(file: Path | None, config: Path | None, grid: list[str], zipped: li
 def dry_run(plan: sweep.Sweep, root: Path) -> list[str]:
     """A line per variant saying what it would compute, and a count; runs nothing. A sweep that
     would be refused (sweep.validated) is refused here too."""
-    sweep.validated(plan)
+    sweep.validated(plan, root)
     todo = sweep.plan(plan, root)
     out = []
     for variant, stages in todo:
@@ -56,7 +56,7 @@ def run(plan: sweep.Sweep, root: Path, *, scheduler: str | None, workers: int | 
     from pipeline.experiments import summary
 
     progress.enabled = say is not None
-    variants = sweep.validated(plan)  # before any line: a refused sweep is one line
+    variants = sweep.validated(plan, root)  # before any line: a refused sweep is one line
     if scheduler is not None:  # its address and the user's certificates, before the first line too
         from pipeline.experiments import sweep_cluster
 
