@@ -55,6 +55,20 @@ def run_shipped(root: Path, config: str, *args: str) -> Path:
 
 
 @pytest.fixture(scope="session")
+def toy_done(tmp_path_factory):
+    """The shipped toy config (with its companion set-up) run once; tests take copies (``toy_copy``)."""
+    return run_shipped(tmp_path_factory.mktemp("toy_done"), "configs/toy.yaml")
+
+
+def toy_copy(toy_done: Path, workdir: Path) -> Path:
+    """``workdir`` holding a copy of the session's toy run (its runs/ and reports/, every stage
+    fresh), as if the toy had run there."""
+    for sub in ("runs", "reports"):
+        shutil.copytree(toy_done / sub, workdir / sub, dirs_exist_ok=True)
+    return workdir
+
+
+@pytest.fixture(scope="session")
 def icub_run(tmp_path_factory):
     """The shipped iCub config run once at a test's size; the tests that use it only read it."""
     return run_shipped(tmp_path_factory.mktemp("icub"), "configs/icub_transport.yaml", *SMALL)

@@ -15,15 +15,15 @@ import h5py
 import pandas as pd
 import pytest
 
-from tests.conftest import SMALL, lamic, run_shipped, tree_hashes
+from tests.conftest import SMALL, lamic, tree_hashes
 
 TOY = "configs/toy.yaml"
 ICUB = "configs/icub_transport.yaml"
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    return run_shipped(tmp_path_factory.mktemp("toy"), TOY)
+def toy_run(toy_done):
+    return toy_done
 
 
 @pytest.fixture(scope="module")

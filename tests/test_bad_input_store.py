@@ -38,8 +38,8 @@ MODEL = "iCubGazeboV2_5"
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory) -> Path:
-    return run_shipped(tmp_path_factory.mktemp("toy"), TOY)
+def toy_run(toy_done) -> Path:
+    return toy_done
 
 
 def in_copy(run: Path, tmp_path: Path, monkeypatch) -> Path:

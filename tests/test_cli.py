@@ -8,17 +8,15 @@ import subprocess
 import h5py
 import pytest
 
-from tests.conftest import LAMIC, lamic, tree_hashes
+from tests.conftest import LAMIC, lamic, toy_copy, tree_hashes
 
 CONFIG = "configs/toy.yaml"
 
 
 @pytest.fixture
-def done(workdir):
-    """A working directory where the toy pipeline has run once."""
-    result = lamic("run", "--config", CONFIG, "--quiet")
-    assert result.exit_code == 0, result.stderr
-    return workdir
+def done(workdir, toy_done):
+    """A working directory where the toy pipeline has run once (a copy of the session's run)."""
+    return toy_copy(toy_done, workdir)
 
 
 def states(*extra: str) -> dict[str, str]:

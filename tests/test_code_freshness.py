@@ -9,7 +9,7 @@ from __future__ import annotations
 import shutil
 
 import pytest
-from conftest import REPO, lamic, run_shipped
+from conftest import REPO, lamic
 
 from pipeline import codehash
 from pipeline.experiments import runner
@@ -20,8 +20,8 @@ TOY_STAGES = [s.name for s in PIPELINES["toy"]]
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    return run_shipped(tmp_path_factory.mktemp("toy"), "configs/toy.yaml")
+def toy_run(toy_done):
+    return toy_done
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from pipeline.store import HOLD_AT_ENV, HOLD_ENV, TMP_MARK
-from tests.conftest import LAMIC, SMALL, lamic, run_shipped, tree_hashes, wait_for
+from tests.conftest import LAMIC, SMALL, lamic, tree_hashes, wait_for
 
 TOY = "configs/toy.yaml"
 ICUB = "configs/icub_transport.yaml"
@@ -30,8 +30,8 @@ ARM_STAGES = {
 
 
 @pytest.fixture(scope="module")
-def finished(tmp_path_factory, icub_copy):
-    return {"toy": run_shipped(tmp_path_factory.mktemp("toy"), TOY), "arm": icub_copy}
+def finished(toy_done, icub_copy):
+    return {"toy": toy_done, "arm": icub_copy}
 
 
 def hold_and_signal(args: list[str], cwd: Path, sig: int) -> tuple[int, str]:

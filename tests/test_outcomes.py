@@ -46,8 +46,8 @@ AVOIDING_FIELD = (
 
 
 @pytest.fixture(scope="module")
-def toy_run(tmp_path_factory):
-    return run_shipped(tmp_path_factory.mktemp("toy_outcome"), TOY)
+def toy_run(toy_done):
+    return toy_done
 
 
 @pytest.mark.parametrize("run", TOY_RUNS)

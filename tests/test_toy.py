@@ -14,15 +14,14 @@ from pipeline.experiments.compare import read_metrics
 from pipeline.paper import TABLE1
 from pipeline.verdicts.table1 import together_sentence
 from pipeline.verdicts import HEADER, from_json
-from tests.conftest import run_shipped
 
 SETUPS = ("toy", "toy_straight")
 
 
 @pytest.fixture(scope="module")
-def root(tmp_path_factory):
-    """Run the shipped toy config (and its companion toy_straight) once for this module."""
-    return run_shipped(tmp_path_factory.mktemp("toy"), "configs/toy.yaml")
+def root(toy_done):
+    """The shipped toy config (and its companion toy_straight), run once for the session."""
+    return toy_done
 
 
 @pytest.fixture(scope="module")
