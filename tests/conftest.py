@@ -112,3 +112,15 @@ def icub():
     from pipeline.robots import UrdfArm, icub_model_file
 
     return UrdfArm(icub_model_file("iCubGazeboV2_5", "test"), ICUB_RIGHT_ARM, "r_hand", [0.05, 0, 0.6], [0, 0, np.pi], {}, "test")
+
+
+@pytest.fixture
+def no_cluster(monkeypatch):
+    """Starting, connecting to or reaching a sweep's cluster fails the test: what it checks is refused before."""
+    from pipeline.experiments import sweep_cluster
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a cluster was started or connected to")
+
+    for name in ("local_cluster", "connect", "_answers"):
+        monkeypatch.setattr(sweep_cluster, name, refuse)

@@ -6,6 +6,7 @@ runs no stage at all."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -32,9 +33,12 @@ def _small(config: Path) -> None:
 def _make(root: Path) -> str:
     """`make reproduce` of the toy runs in ``root``; its output (stdout and stderr)."""
     lamic = f"{sys.executable} -m cli"
+    # not the variables of a make this test runs under (`make test QUIET=1` passes QUIET down in MAKEFLAGS)
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "QUIET")}
     done = subprocess.run(
-        ["make", "--no-print-directory", "-f", str(REPO / "Makefile"), "reproduce", "RUNS=toy toy_straight", f"LAMIC={lamic}"],
-        cwd=root, capture_output=True, text=True, timeout=300,
+        ["make", "--no-print-directory", "-f", str(REPO / "Makefile"), "reproduce", "RUNS=toy toy_straight", f"LAMIC={lamic}",
+         "QUIET="],
+        cwd=root, capture_output=True, text=True, timeout=300, env=env,
     )
     assert done.returncode == 0, done.stdout + done.stderr
     return done.stdout + done.stderr

@@ -104,19 +104,9 @@ def test_the_local_cluster_refuses_whoever_lacks_its_credentials_and_serves_no_h
 SWEEP = ["sweep", "--config", "configs/toy.yaml", "--grid", "demos.bump=0.03,0.06", "--until", "demos", "--name", "s"]
 
 
-@pytest.fixture
-def no_connection(monkeypatch):
-    """Any attempt to start or reach a cluster fails the test."""
-    def refuse(*args, **kwargs):
-        raise AssertionError("a cluster was started or connected to")
-
-    monkeypatch.setattr(sweep_cluster, "local_cluster", refuse)
-    monkeypatch.setattr(sweep_cluster, "_answers", refuse)
-
-
 @pytest.mark.parametrize("address", ["garbage", "http://x", "tcp://[::1", "", "tcp://host", "tcp://:8786",
                                      "tcp://127.0.0.1:0", "tcp://127.0.0.1:99999", "tcp://a:1/path", "ucx://127.0.0.1:8786"])
-def test_a_malformed_scheduler_address_is_one_line_before_any_connection(workdir, no_connection, address):
+def test_a_malformed_scheduler_address_is_one_line_before_any_connection(workdir, no_cluster, address):
     result = lamic(*SWEEP, "--scheduler", address)
     assert result.exit_code == 2, (result.stdout, result.stderr)
     assert result.stderr.strip().splitlines() == [
@@ -124,7 +114,7 @@ def test_a_malformed_scheduler_address_is_one_line_before_any_connection(workdir
     assert tree_hashes(workdir) == {}
 
 
-def test_a_tls_scheduler_without_the_users_certificates_is_one_line(workdir, no_connection, monkeypatch):
+def test_a_tls_scheduler_without_the_users_certificates_is_one_line(workdir, no_cluster, monkeypatch):
     for env in sweep_cluster.TLS_KEYS.values():
         monkeypatch.delenv(env, raising=False)
     result = lamic(*SWEEP, "--scheduler", "tls://127.0.0.1:8786")

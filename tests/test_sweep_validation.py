@@ -10,20 +10,10 @@ import tracemalloc
 import pytest
 
 from pipeline.errors import LamicError
-from pipeline.experiments import seed_range, sweep, sweep_cluster, sweep_command
+from pipeline.experiments import seed_range, sweep, sweep_command
 from tests.conftest import REPO, lamic, tree_hashes
 
 TOY = "configs/toy.yaml"
-
-
-@pytest.fixture
-def no_cluster(monkeypatch):
-    """Starting or reaching a cluster fails the test."""
-    def refuse(*args, **kwargs):
-        raise AssertionError("a cluster was started")
-
-    monkeypatch.setattr(sweep_cluster, "local_cluster", refuse)
-    monkeypatch.setattr(sweep_cluster, "connect", refuse)
 
 
 def refused(workdir, *args: str) -> str:

@@ -49,19 +49,33 @@ def regular_bytes(path: Path, limit: int | None, first: int | None = None) -> by
     """The bytes of ``path`` (its ``first`` bytes, if given) if it is a regular file, not through a
     symbolic link, of at most ``limit`` bytes (None: any size); else None. Never blocks: a FIFO
     is no regular file."""
+    opened = _open_regular(path)
+    if opened is None:
+        return None
+    fd, size = opened
+    try:
+        return None if limit is not None and size > limit else os.pread(fd, first if first is not None else size, 0)
+    except OSError:
+        return None
+    finally:
+        os.close(fd)
+
+
+def _open_regular(path: Path) -> tuple[int, int] | None:
+    """A read-only descriptor of ``path`` and its size if it is a regular file, not reached
+    through a symbolic link (opening a FIFO does not block); else None. The caller closes it."""
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
     except OSError:
         return None
     try:
         info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or (limit is not None and info.st_size > limit):
-            return None
-        return os.pread(fd, first if first is not None else info.st_size, 0)
     except OSError:
-        return None
-    finally:
+        info = None
+    if info is None or not stat.S_ISREG(info.st_mode):
         os.close(fd)
+        return None
+    return fd, info.st_size
 
 
 def _is_lock(path: Path) -> bool:
@@ -86,13 +100,12 @@ def _summary(path: Path) -> bool:
 def _sealed(path: Path) -> bool:
     from pipeline.store.userblock import as_written
 
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
-    except OSError:
+    opened = _open_regular(path)
+    if opened is None:
         return False
+    fd, size = opened
     try:
-        info = os.fstat(fd)
-        return stat.S_ISREG(info.st_mode) and as_written(fd, info.st_size)
+        return as_written(fd, size)
     except OSError:
         return False
     finally:
