@@ -37,8 +37,10 @@ $(STAMP): pyproject.toml requirements.lock
 
 install: $(STAMP)
 
+# The suite on one worker process per core (pytest-xdist), each test module on one worker so that its
+# fixtures are made once: 330 s against 631 s on one process on the 2-core host (README, "Tests").
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadscope
 
 # The numerical tests again under a second OpenBLAS kernel (issue 21): a test that holds only on one
 # kernel's rounding or floating-point flags fails here. The second kernel is Haswell where the default
