@@ -31,6 +31,13 @@ from pipeline.experiments.messages import MAX_ERROR, one_line  # noqa: F401  (MA
 INPUT_ERRORS = (OSError, UnicodeError, RecursionError, MemoryError, OverflowError, FloatingPointError)
 
 
+# What a Ctrl-C leaves, by command (None: a command that runs stages)
+INTERRUPTED = {
+    None: "the stage in progress wrote nothing",
+    "sweep": "the sweep's workers were stopped and their unfinished writes removed; run it again to go on",
+}
+
+
 class Warnings:
     """The warnings a command's code shows, held back until it is known whether it is refused.
 
@@ -132,7 +139,8 @@ def guarded(fn):
                 typer.echo(f"lamic: error: {one_line(str(err))}{held.suffix()}", err=True)
                 raise typer.Exit(2) from None
             except KeyboardInterrupt:
-                typer.echo("lamic: interrupted; the stage in progress wrote nothing", err=True)
+                command = fn.__name__.removesuffix("_command")
+                typer.echo(f"lamic: interrupted; {INTERRUPTED.get(command, INTERRUPTED[None])}", err=True)
                 raise typer.Exit(130) from None
             except typer.Exit as stop:
                 if stop.exit_code not in (0, 1):  # refused, its line printed: the warnings go

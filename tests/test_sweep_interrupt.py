@@ -60,7 +60,8 @@ def test_ctrl_c_of_a_sweep_is_one_line_exit_130_no_temp_file_and_no_process_left
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == 130
-    assert err.splitlines() == ["lamic: interrupted; the stage in progress wrote nothing"], err
+    assert err.splitlines() == ["lamic: interrupted; the sweep's workers were stopped and their unfinished writes removed; "
+                                "run it again to go on"], err
     assert temp_files(workdir) == []
     assert not (workdir / "reports" / "ctrl" / "summary.csv").exists()
     deadline = time.monotonic() + 30  # the cluster's processes end with the sweep; give them a moment to be reaped
