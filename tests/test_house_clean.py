@@ -57,6 +57,16 @@ def test_the_marks_are_lamic_s_files_by_content_not_name(tree):
         assert not marks.lamic_folder(tree / folder), folder
 
 
+def test_a_summary_as_lamic_writes_it_marks_a_sweeps_folder(workdir):
+    """The mark read from the summary's writer itself, whose header cells are quoted."""
+    from pipeline.experiments import summary
+
+    summary.write(workdir, "sw", [{"name": "a", "run": "sw/a", "seed": 0, "error": "refused", "values": {"k": 1}}])
+    assert marks.lamic_folder(workdir / "reports" / "sw")
+    (workdir / "reports" / "sw" / "summary.csv").write_text("variants,run,seed\n")
+    assert not marks.lamic_folder(workdir / "reports" / "sw")
+
+
 def test_clean_all_keeps_a_user_s_folders_and_says_so(tree):
     before = everything(tree)
     result = lamic("clean", "--all")

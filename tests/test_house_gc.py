@@ -82,3 +82,47 @@ def test_gc_creates_nothing_where_there_is_no_cache_and_leaves_no_lock_folder(un
     for args in (["gc"], ["gc", "--dry-run"]):
         assert lamic(*args).exit_code == 0
         assert not (root / "runs").exists()
+
+
+def test_gc_holds_a_bounded_number_of_lock_files_open_at_once(workdir, monkeypatch):
+    """Each lock held is an open file: gc takes the unused keys in batches of LOCK_BATCH, so a cache
+    of more unused entries than the open-file limit is collected whole."""
+    for k, bump in enumerate((0.03, 0.04, 0.05)):
+        assert lamic("demos", *TOY, "--set", f"run.name=gone{k}", "--set", f"demos.bump={bump}").exit_code == 0
+    assert lamic("clean", "gone0", "gone1", "gone2").exit_code == 0
+    monkeypatch.setattr(cache, "LOCK_BATCH", 2)
+    held, most = set(), [0]
+    lock, release = cache.Cache._lock, cache.Cache._release
+
+    def counted_lock(self, k, *, wait):
+        fd = lock(self, k, wait=wait)
+        held.add(k)
+        most[0] = max(most[0], len(held))
+        return fd
+
+    def counted_release(self, k, fd):
+        held.discard(k)
+        return release(self, k, fd)
+
+    monkeypatch.setattr(cache.Cache, "_lock", counted_lock)
+    monkeypatch.setattr(cache.Cache, "_release", counted_release)
+    assert lamic("gc").stdout == "removed 3 of 3 cache entries: no run holds their results\n"
+    assert most[0] == 2 and cache.Cache(workdir).entries() == {}
+
+
+def test_a_worker_whose_lock_folder_a_gc_removes_meanwhile_makes_it_again(unused, monkeypatch):
+    root, k = unused
+    store = cache.Cache(root)
+    shutil.rmtree(root / "runs" / ".cache" / "locks")
+    real_open, removed = cache.os.open, []
+
+    def open_after_gc(path, *args, **kwargs):  # a gc's rmdir of its own locks/ between mkdir and open
+        if not removed and str(path).endswith(k):
+            removed.append(path)
+            (root / "runs" / ".cache" / "locks").rmdir()
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(cache.os, "open", open_after_gc)
+    with store.computing(k):
+        assert store.lookup(k, "demos") is not None
+    assert removed

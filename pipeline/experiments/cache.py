@@ -43,6 +43,7 @@ from pipeline.errors import LamicError, StageOrderError
 
 FOLDER = ".cache"  # under runs/
 ENTRY = "entry.json"
+LOCK_BATCH = 256  # keys gc locks at once: each holds a file open, and the open files are bounded
 
 
 def key(stage, config_sections: dict, seed: int | None, inputs: dict[str, str], code: dict[str, str]) -> str:
@@ -89,6 +90,8 @@ class Cache:
             try:
                 lock.parent.mkdir(parents=True, exist_ok=True)
                 fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+            except FileNotFoundError:  # a gc removed the locks folder it had made in between: make it again
+                continue
             except OSError as err:
                 raise LamicError(f"{lock.parent}: cannot use the stage cache: {err.strerror or err}") from None
             try:
@@ -208,9 +211,32 @@ class Cache:
         locks held, the runs are read again: a worker that published an entry into a run after
         the first reading, and then let go of its key, keeps it."""
         candidates = self.unused(runs)
+        removed: list[str] = []
+        busy: list[str] = []
+        had_locks = (self.folder / "locks").is_dir()
+        try:
+            for start in range(0, len(candidates), LOCK_BATCH):  # a bounded number of lock files open at once
+                gone, kept = self._collect(candidates[start:start + LOCK_BATCH], runs)
+                removed += gone
+                busy += kept
+        finally:
+            if candidates and not had_locks:
+                try:
+                    (self.folder / "locks").rmdir()  # gc made it: leave the cache as it found it
+                except OSError:
+                    pass
+        for stray in self.folder.glob("tmp-*"):
+            try:
+                if time.time() - stray.stat().st_mtime > 3600:
+                    shutil.rmtree(stray, ignore_errors=True)
+            except OSError:
+                continue
+        return removed, busy
+
+    def _collect(self, candidates: list[str], runs: list[Path] | None) -> tuple[list[str], list[str]]:
+        """``collect`` for some unused keys: those removed, and those another process holds."""
         held: dict[str, int] = {}
         busy = []
-        had_locks = (self.folder / "locks").is_dir()
         try:
             for k in candidates:
                 fd = self._lock(k, wait=False)
@@ -226,17 +252,6 @@ class Cache:
         finally:
             for k, fd in held.items():
                 self._release(k, fd)
-            if held and not had_locks:
-                try:
-                    (self.folder / "locks").rmdir()  # gc made it: leave the cache as it found it
-                except OSError:
-                    pass
-        for stray in self.folder.glob("tmp-*"):
-            try:
-                if time.time() - stray.stat().st_mtime > 3600:
-                    shutil.rmtree(stray, ignore_errors=True)
-            except OSError:
-                continue
         return removed, busy
 
     def materialized(self, hit: tuple[Path, dict[str, Path], dict], stage: str):

@@ -17,6 +17,7 @@ goes with a run folder runs/<run>/ that is lamic's: the runner creates it for ev
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import stat
@@ -26,7 +27,7 @@ from pipeline.names import folders
 
 LOCK = ".lock"
 MAX_RECORD = 1 << 20  # bytes of a JSON mark read; lamic writes some 10 kB
-SUMMARY_HEADER = b"variant,run,seed"  # pipeline.experiments.summary.table's first columns
+SUMMARY_HEADER = ["variant", "run", "seed"]  # pipeline.experiments.summary.table's first columns
 WHAT = "an artifact lamic sealed, provenance.json, a run lock, metrics.json or a sweep's summary.csv"
 
 
@@ -93,8 +94,12 @@ def _json_with(path: Path, *keys: str) -> bool:
 
 
 def _summary(path: Path) -> bool:
-    data = regular_bytes(path, None, len(SUMMARY_HEADER))
-    return data is not None and data.startswith(SUMMARY_HEADER)
+    """A sweep's summary.csv: its header's first cells, quoted (as summary.csv_bytes writes them) or not."""
+    data = regular_bytes(path, None, 256)
+    if data is None:
+        return False
+    first = data.decode("utf-8", errors="replace").splitlines()[:1]
+    return bool(first) and next(csv.reader(first))[: len(SUMMARY_HEADER)] == SUMMARY_HEADER
 
 
 def _sealed(path: Path) -> bool:
