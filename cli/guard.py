@@ -18,10 +18,10 @@ import warnings
 from pathlib import Path
 
 import typer
-# typer (0.29) parses with its own copy of click: its usage errors are these classes, not click's
+# typer (0.29, the floor in pyproject.toml) parses with its own copy of click: its usage errors are these classes, not click's
 from typer._click.exceptions import ClickException, NoArgsIsHelpError, UsageError
 
-from pipeline.errors import LamicError
+from pipeline.errors import Interrupted, LamicError
 from pipeline.experiments.messages import MAX_ERROR, one_line  # noqa: F401  (MAX_ERROR: tests read the limit here)
 
 # Exceptions other than LamicError that come of the input, not of a bug: a file that cannot be read
@@ -34,7 +34,7 @@ INPUT_ERRORS = (OSError, UnicodeError, RecursionError, MemoryError, OverflowErro
 # What a Ctrl-C leaves, by command (None: a command that runs stages)
 INTERRUPTED = {
     None: "the stage in progress wrote nothing",
-    "sweep": "the sweep's workers were stopped and their unfinished writes removed; run it again to go on",
+    "sweep": "the sweep's workers were stopped and their unfinished writes removed; run it again to go on",  # a local cluster
 }
 
 
@@ -138,9 +138,10 @@ def guarded(fn):
             except LamicError as err:
                 typer.echo(f"lamic: error: {one_line(str(err))}{held.suffix()}", err=True)
                 raise typer.Exit(2) from None
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as err:
                 command = fn.__name__.removesuffix("_command")
-                typer.echo(f"lamic: interrupted; {INTERRUPTED.get(command, INTERRUPTED[None])}", err=True)
+                left = str(err) if isinstance(err, Interrupted) else INTERRUPTED.get(command, INTERRUPTED[None])
+                typer.echo(f"lamic: interrupted; {one_line(left)}", err=True)
                 raise typer.Exit(130) from None
             except typer.Exit as stop:
                 if stop.exit_code not in (0, 1):  # refused, its line printed: the warnings go

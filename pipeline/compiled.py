@@ -21,8 +21,10 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 import shutil
 import sys
+import uuid
 from pathlib import Path
 
 import numba
@@ -67,7 +69,7 @@ def cache_folder(module: str) -> Path | None:
     folder = base / f"{PREFIX}{stem}-{code_key(module)}"
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".probe-{id(folder)}"
+        probe = folder / f".probe-{os.getpid()}-{uuid.uuid4().hex}"
         probe.touch()
         probe.unlink()
     except OSError:

@@ -12,3 +12,8 @@ class LamicError(Exception):
 
 class StageOrderError(LamicError):
     """A stage's input artifact is missing, incomplete, of another schema or stale."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A Ctrl-C that a command caught and tidied after; ``str(err)`` says what it left, for the
+    CLI's one line (``lamic: interrupted; <it>``)."""

@@ -44,7 +44,8 @@ def _copy(tmp_path: Path) -> Path:
 
 def _run(root: Path) -> list[str]:
     out = subprocess.run([sys.executable, "-c", "from pipeline.core.probe_kernel import keyed, unkeyed; print(keyed(1.5), unkeyed(1.5))"],
-                         cwd=root, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True, text=True, check=True)
+                         cwd=root, env={**{k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}, "PYTHONPATH": str(root)},
+                         capture_output=True, text=True, check=True)  # the caches in the copy's __pycache__
     return out.stdout.split()
 
 

@@ -5,6 +5,7 @@ answer in time."""
 from __future__ import annotations
 
 import socket
+import ssl
 import threading
 import warnings
 
@@ -71,7 +72,24 @@ def refused_without_credentials(address: str) -> list[str]:
             out.append(asyncio.run(asyncio.wait_for(attempt(url, args), 10)))
         except Exception:  # noqa: BLE001 - closed, reset, handshake refused, or no answer: refused
             out.append("refused")
-    return out
+    return [*out, tls_without_a_certificate(host_port)]
+
+
+def tls_without_a_certificate(host_port: str) -> str:
+    """A TLS client that shows no certificate and checks none of the server's: 'refused' only if the
+    server itself refuses it (TLS 1.3 sends the refusal of a missing client certificate as an alert
+    after the handshake, which the first read meets); 'accepted' if it is let in and waited on."""
+    host, port = host_port.rsplit(":", 1)
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+    context.check_hostname, context.verify_mode = False, ssl.CERT_NONE
+    try:
+        with socket.create_connection((host, int(port)), timeout=5) as raw, context.wrap_socket(raw) as tls:
+            data = tls.recv(1)  # sends nothing: a server that let it in waits for a message, and the read times out
+            return f"answered {data!r}" if data else "refused"
+    except (ssl.SSLError, ConnectionResetError, BrokenPipeError):
+        return "refused"
+    except TimeoutError:
+        return "accepted"
 
 
 def test_the_local_cluster_refuses_whoever_lacks_its_credentials_and_serves_no_http(dashboard_port_busy):
@@ -89,7 +107,7 @@ def test_the_local_cluster_refuses_whoever_lacks_its_credentials_and_serves_no_h
             nannies = [ws.nanny for ws in cluster.scheduler.workers.values()]
             assert scheduler.startswith("tls://") and workers and all(a.startswith("tls://") for a in [*workers, *nannies])
             for address in (scheduler, *workers, *nannies):
-                assert refused_without_credentials(address) == ["refused", "refused"], address
+                assert refused_without_credentials(address) == ["refused"] * 3, address
             # no port but the cluster's own TLS ones: neither the scheduler's HTTP server nor the workers'
             assert listening_ports() - before == {port_of(a) for a in (scheduler, *workers, *nannies)}
         finally:
@@ -115,9 +133,10 @@ def test_a_malformed_scheduler_address_is_one_line_before_any_connection(workdir
 
 
 def test_a_tls_scheduler_without_the_users_certificates_is_one_line(workdir, no_cluster, monkeypatch):
-    for env in sweep_cluster.TLS_KEYS.values():
-        monkeypatch.delenv(env, raising=False)
-    result = lamic(*SWEEP, "--scheduler", "tls://127.0.0.1:8786")
+    import dask
+
+    with dask.config.set({key: None for key in sweep_cluster.TLS_KEYS}):  # dask read its environment long ago
+        result = lamic(*SWEEP, "--scheduler", "tls://127.0.0.1:8786")
     assert result.exit_code == 2
     [line] = result.stderr.strip().splitlines()
     assert line.startswith("lamic: error: --scheduler tls://127.0.0.1:8786: a tls:// scheduler needs your certificates: "

@@ -68,3 +68,19 @@ def test_ctrl_c_of_a_sweep_is_one_line_exit_130_no_temp_file_and_no_process_left
     while alive_in_group(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert alive_in_group(proc.pid) == []
+
+
+def test_ctrl_c_of_a_sweep_on_an_existing_cluster_says_its_running_tasks_may_finish(workdir, monkeypatch):
+    """lamic cannot stop another cluster's workers: the line says what is left, not that it stopped them."""
+    from pipeline.experiments import sweep_cluster
+    from tests.conftest import lamic
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_cluster, "connect", interrupted)
+    result = lamic("sweep", "--config", "configs/toy.yaml", "--grid", "demos.bump=0.03,0.06", "--until", "demos",
+                   "--scheduler", "tcp://127.0.0.1:8786", "--quiet")
+    assert result.exit_code == 130
+    assert result.stderr == ("lamic: interrupted; the sweep stopped; tasks already running on the cluster at "
+                             "tcp://127.0.0.1:8786 may still finish their variants; run it again to go on\n")

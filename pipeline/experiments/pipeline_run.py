@@ -122,7 +122,8 @@ def run_pipeline(config: Config, paths: runner.Paths, again: str, *, force: bool
                 for k, other in enumerate(others, 1):
                     report(CompanionStart(other.run.name, k, len(others), stage.name, depth))
                     run_pipeline(other, runner.Paths(paths.root, other.run.name), again_text(other.source, other.overrides),
-                                 force=force, quiet=quiet, report=report, depth=depth + 1, wait=companion_wait)
+                                 force=force, quiet=quiet, report=report, depth=depth + 1, wait=companion_wait,
+                                 companion_wait=companion_wait)
                 if others:
                     report(RunResumes(config.run.name, depth))
             run_stage(stage, config, paths, again, force=force, quiet=quiet, report=report, number=number, total=total, depth=depth)

@@ -38,7 +38,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pipeline.errors import LamicError
+from pipeline.errors import Interrupted, LamicError
 from pipeline.experiments import seed_range
 
 MAX_VARIANTS = 100_000
@@ -383,13 +383,16 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
             if on_done is not None:
                 elapsed = time.perf_counter() - started
                 on_done(variant, record, done, len(variants), elapsed / done * (len(variants) - done))
-    except BaseException:  # Ctrl-C, a refused scheduler, a failure of the client: no task may go on writing
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    except BaseException as err:  # Ctrl-C, a refused scheduler, a failure of the client: no task may go on writing
         folders = [root / "runs" / sweep.name, root / "reports" / sweep.name, root / "runs" / ".cache"]
         sweep_cluster.stop_now(client, cluster, futures, folders)
+        if isinstance(err, KeyboardInterrupt) and scheduler is not None:  # its workers are not lamic's to stop
+            raise Interrupted(f"the sweep stopped; tasks already running on the cluster at {scheduler} may still finish "
+                              "their variants; run it again to go on") from None
         raise
-    client.close()
-    if cluster is not None:
-        cluster.close()
     return results
 
 

@@ -210,7 +210,10 @@ def stop_now(client, cluster, futures, folders: list[Path]) -> None:
     logging.disable(logging.CRITICAL)
     try:
         with _sigint_ignored():
-            pids = [] if cluster is None else [nanny.pid for nanny in list(cluster.workers.values()) if nanny.pid]
+            nannies = [] if cluster is None else list(cluster.workers.values())
+            for nanny in nannies:
+                nanny.close_gracefully(reason="lamic-interrupted")  # distributed's sign not to restart the worker
+            pids = [nanny.pid for nanny in nannies if nanny.pid]
             for pid in pids:
                 try:
                     os.kill(pid, signal.SIGKILL)
@@ -221,7 +224,10 @@ def stop_now(client, cluster, futures, folders: list[Path]) -> None:
                 client.close(timeout=CONNECT_TIMEOUT)
             if cluster is not None:
                 cluster.close(timeout=CONNECT_TIMEOUT)
-            _remove_temp_files(folders, [f"{TMP_MARK}{pid}" for pid in pids], [f"tmp-{pid}-" for pid in pids])
+            # a half-written file (<name>.tmp-<pid>), a replaced one kept for a rollback (<name>.tmp-old-<pid>),
+            # the stage cache's temp folders (tmp-<pid>-*)
+            _remove_temp_files(folders, [f"{TMP_MARK}{mark}{pid}" for pid in pids for mark in ("", "old-")],
+                               [f"tmp-{pid}-" for pid in pids])
     finally:
         logging.disable(logging.NOTSET)
 
