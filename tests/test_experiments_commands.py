@@ -34,7 +34,7 @@ def test_seed_list_reads_ranges_and_lists(text, seeds):
 
 @pytest.mark.parametrize(("text", "message"), [
     ("a-b", "expected seeds such as 0-4 or 0,2,7"), ("1-", "expected seeds such as 0-4 or 0,2,7"),
-    ("0", "expected 2 to 100 distinct seeds"), ("0,0", "expected 2 to 100 distinct seeds"), ("0-100", "expected 2 to 100 distinct seeds"),
+    ("0", "expected 2 to 100 distinct seeds"), ("0,0", "seed 0 is given twice"), ("0-100", "expected 2 to 100 distinct seeds"),
 ])
 def test_seed_list_refuses_what_is_no_seed_list(text, message):
     with pytest.raises(LamicError, match=rf"^--seeds {text!r}: {message}$"):

@@ -40,7 +40,7 @@ def test_the_seed_range_parser_includes_both_ends_of_a_range(text, seeds):
     ("4-0", "the range 4-0 runs backwards; write it 0-4"), ("a-b", "expected seeds such as 0-4 or 0,2,7"),
     ("-1", "expected seeds such as 0-4 or 0,2,7"), ("1e3", "expected seeds such as 0-4 or 0,2,7"),
     ("٣", "expected seeds such as 0-4 or 0,2,7"), ("1" * 5000, "expected seeds such as 0-4 or 0,2,7"),
-    ("0-11", "expected 1 to 10 distinct seeds"), ("0-3,2", "expected 1 to 10 distinct seeds"),
+    ("0-11", "expected 1 to 10 distinct seeds"), ("0-3,2", "seed 2 is given twice"),
     ("9223372036854775808", "a seed is an integer from 0 to 9223372036854775807"),
 ])
 def test_the_seed_range_parser_refuses_what_is_no_seed_range_in_one_line(text, message):

@@ -33,8 +33,9 @@ def parse(raw, where: str, *, most: int, least: int = 1) -> tuple[int, ...]:
     if not least <= sum(high - low + 1 for low, high in spans) <= most:  # counted, not listed
         raise LamicError(wrong_count)
     seeds = tuple(seed for low, high in spans for seed in range(low, high + 1))
-    if len(set(seeds)) < len(seeds):  # a seed given twice
-        raise LamicError(wrong_count)
+    if len(set(seeds)) < len(seeds):
+        twice = next(seed for k, seed in enumerate(seeds) if seed in seeds[:k])
+        raise LamicError(f"{where} {raw!r}: seed {twice} is given twice")
     return seeds
 
 
