@@ -360,8 +360,6 @@ def run(sweep: Sweep, root: Path, *, scheduler: str | None = None, workers: int 
 
     variants = validated(sweep, root) if variants is None else variants
     root = Path(root).resolve()
-    if scheduler is not None:
-        sweep_cluster.checked_address(scheduler)
     cluster = client = None
     futures = {}
     results = []
